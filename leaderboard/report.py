@@ -15,6 +15,14 @@ from navsim_lite.leaderboard import plots
 from navsim_lite.leaderboard.store import RunResult
 
 MAX_PLAN_FIGURES = 8  # tokens (where the runs disagree most) drawn with every run's plan
+# summary.json's "modes" entries shown for multi-modal agents
+MODE_METRICS = ("oracle_pdms", "mean_pdms", "driven_is_best_rate", "diversity_m")
+MODE_HEADERS = {
+    "oracle_pdms": "oracle PDMS",
+    "mean_pdms": "mode-mean PDMS",
+    "driven_is_best_rate": "driven = best %",
+    "diversity_m": "diversity (m)",
+}
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em; color: #222; }
@@ -49,8 +57,20 @@ def run_labels(runs: Sequence[RunResult]) -> list[str]:
     return [run.agent if counts[run.agent] == 1 else f"{run.agent} ({run.path.name})" for run in runs]
 
 
+def _mode_cell(name: str, modes: dict | None) -> str:
+    """One mode column of a run (empty for single-mode runs): scores x 100, diversity in metres."""
+    if modes is None:
+        return ""
+    value = modes.get(name)
+    if name != "diversity_m":
+        return _pct(value)
+    return "–" if value is None else f"{value:.2f}"
+
+
 def _summary_table(runs: Sequence[RunResult], labels: Sequence[str]) -> str:
     head = "".join(f"<th>{_e(plots.SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
+    with_modes = any(run.summary.get("modes") for run in runs)
+    head += "".join(f"<th>{_e(MODE_HEADERS[n])}</th>" for n in MODE_METRICS) if with_modes else ""
     lines = [
         "<table><tr><th>#</th><th>agent</th><th>split</th><th>tokens</th><th>failed</th>"
         f"<th>PDMS</th>{head}<th>scorer</th><th>run folder</th></tr>"
@@ -59,6 +79,9 @@ def _summary_table(runs: Sequence[RunResult], labels: Sequence[str]) -> str:
         s, m = run.summary, run.summary.get("metrics", {})
         scorer = s.get("scorer", {})
         cells = "".join(f"<td>{_pct(m.get(n))}</td>" for n in SUB_SCORES)
+        cells += (
+            "".join(f"<td>{_mode_cell(n, s.get('modes'))}</td>" for n in MODE_METRICS) if with_modes else ""
+        )
         lines.append(
             f"<tr><td>{rank}</td><td>{_e(label)}</td><td>{_e(s.get('split'))}</td><td>{_e(s.get('num_scenes'))}</td>"
             f"<td>{_e(s.get('num_failed'))}</td><td><b>{_pct(m.get('pdms'))}</b></td>{cells}"

@@ -30,6 +30,9 @@ from navsim_lite.scene import AgentInput, Scene
 if TYPE_CHECKING:  # pragma: no cover
     import torch
 
+    from navsim_lite.training.feature_cache import FeatureCache
+    from navsim_lite.training.protocol import TrainingSchedule
+
 NUM_POSES = 8  # NAVSIM: 4 s at 0.5 s
 INTERVAL_S = 0.5
 
@@ -141,19 +144,23 @@ def torch_generator(seed: int) -> torch.Generator:
 
 
 class FeatureBuilder:
-    """Turns an `AgentInput` into named arrays (no ground truth). ``name`` keys the feature cache, so two
-    agents that share a builder share its cache; change it whenever the output changes."""
+    """Turns an `AgentInput` into named arrays (no ground truth). ``name`` and ``version`` key the feature
+    cache, so two agents that share a builder share its cache; bump ``version`` whenever the output
+    changes (values, keys, shapes or dtypes), which sets the cached arrays aside."""
 
     name: ClassVar[str] = ""
+    version: ClassVar[int] = 1
 
     def compute_features(self, agent_input: AgentInput) -> dict[str, np.ndarray]:
         raise NotImplementedError
 
 
 class TargetBuilder:
-    """Turns a `Scene` (ground truth) into named training targets; ``name`` keys the cache."""
+    """Turns a `Scene` (ground truth) into named training targets; ``name`` and ``version`` key the cache
+    (bump ``version`` whenever the output changes)."""
 
     name: ClassVar[str] = ""
+    version: ClassVar[int] = 1
 
     def compute_targets(self, scene: Scene) -> dict[str, np.ndarray]:
         raise NotImplementedError
@@ -174,6 +181,9 @@ class Agent:
     sensors: ClassVar[SensorConfig] = SensorConfig()
     trajectory_sampling: ClassVar[TrajectorySampling] = TrajectorySampling()
     stochastic: ClassVar[bool] = False  # informative: the runner seeds every token either way
+    # Where `compute_features` reads features built ahead (``eval --feature-cache``); the same arrays as
+    # computing them, without rendering the sensors again.
+    feature_cache: FeatureCache | None = None
 
     def __init__(self, config: AgentConfig | None = None):
         self.config = config if config is not None else self.config_class()
@@ -212,7 +222,11 @@ class Agent:
         return []
 
     def compute_features(self, agent_input: AgentInput) -> dict[str, np.ndarray]:
-        return _merge(b.compute_features(agent_input) for b in self.feature_builders())
+        cache = self.feature_cache
+        return _merge(
+            b.compute_features(agent_input) if cache is None else cache.features_of(b, agent_input)
+            for b in self.feature_builders()
+        )
 
     def compute_targets(self, scene: Scene) -> dict[str, np.ndarray]:
         return _merge(b.compute_targets(scene) for b in self.target_builders())
@@ -236,9 +250,16 @@ class Agent:
         """Named loss terms; ``"loss"`` is the one that is minimised."""
         raise NotImplementedError(f"agent {self.name!r} is not trainable")
 
-    def optimizers(self) -> Any:
-        """A torch optimizer, or ``{"optimizer": ..., "lr_scheduler": ..., "interval": "epoch"|"step"}``."""
-        raise NotImplementedError(f"agent {self.name!r} is not trainable")
+    def optimizers(self, schedule: TrainingSchedule) -> Any:
+        """``(optimizer, scheduler)`` for a run of ``schedule`` (scheduler stepped after every optimiser
+        step; None for a constant rate), or a bare optimizer. The default is the protocol every learned
+        agent shares (`navsim_lite.training.protocol`: AdamW, warm-up, cosine); override it only to depart
+        from that protocol on purpose."""
+        if self.model is None:
+            raise NotImplementedError(f"agent {self.name!r} is not trainable")
+        from navsim_lite.training.protocol import build_optimizer
+
+        return build_optimizer(self.model.parameters(), schedule)
 
     @property
     def trainable(self) -> bool:

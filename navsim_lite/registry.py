@@ -31,10 +31,13 @@ ENTRY_POINT_GROUP = "navsim_lite.agents"
 
 BUILTIN_AGENTS: dict[str, str] = {
     "constant_velocity": "navsim_lite.agents.constant_velocity.agent:ConstantVelocityAgent",
+    "diffe2e": "navsim_lite.agents.diffe2e.agent:DiffE2EAgent",
+    "diffusiondrive": "navsim_lite.agents.diffusiondrive.agent:DiffusionDriveAgent",
     "ego_status_mlp": "navsim_lite.agents.ego_status_mlp.agent:EgoStatusMLPAgent",
     "human": "navsim_lite.agents.human.agent:HumanAgent",
     "pdm_closed": "navsim_lite.agents.pdm_closed.agent:PDMClosedAgent",
     "pdm_closed_mpc": "navsim_lite.agents.pdm_closed.agent:PDMClosedMPCAgent",
+    "transfuser": "navsim_lite.agents.transfuser.agent:TransfuserAgent",
 }
 
 
@@ -211,6 +214,7 @@ class AgentSpec:
     agent: str  # name or package.module:ClassName
     overrides: tuple[tuple[str, str], ...] = ()
     checkpoint: Path | None = None
+    feature_cache: Path | None = None  # read features from this feature cache (results are the same)
 
     def agent_class(self) -> type[Agent]:
         return resolve_agent_class(self.agent)
@@ -224,6 +228,10 @@ class AgentSpec:
         agent = cls(self.config())
         if initialize:
             agent.initialize(Path(self.checkpoint) if self.checkpoint is not None else None)
+        if self.feature_cache is not None:
+            from navsim_lite.training.feature_cache import FeatureCache
+
+            agent.feature_cache = FeatureCache(self.feature_cache)
         return agent
 
 

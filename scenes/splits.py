@@ -26,13 +26,14 @@ class SplitSpec:
     default_logs: int
 
 
-# 200-tick logs hold 27 tokens: train 115 logs = 3,105 tokens, val 12 = 324, test 160 = 4,320. The
-# navtest-like filter (``navsim-lite scenes filter``) keeps about 30% of test tokens (measured on these
-# 160 logs, generator version 2: 1,284 of 4,320 kept), so the default filtered test split holds >= 1,000.
+# 200-tick logs hold 27 tokens: train 400 logs = 10,800 tokens (the learned agents' data), val 45 = 1,215,
+# test 160 = 4,320. The navtest-like filter (``navsim-lite scenes filter``) keeps about 30% of tokens
+# (measured on the 160 test logs, generator version 2: 1,284 of 4,320 kept), so the filtered test split
+# holds >= 1,000 tokens and the filtered val split >= 300.
 SPLITS = {
     "mini": SplitSpec("mini", 4_000_000_000, 4),
-    "train": SplitSpec("train", 1_000_000_000, 115),
-    "val": SplitSpec("val", 2_000_000_000, 12),
+    "train": SplitSpec("train", 1_000_000_000, 400),
+    "val": SplitSpec("val", 2_000_000_000, 45),
     "test": SplitSpec("test", 3_000_000_000, 160),
 }
 

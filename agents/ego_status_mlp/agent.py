@@ -12,6 +12,7 @@ from torch import nn
 from navsim_lite.agent import Agent, FeatureBuilder, TargetBuilder
 from navsim_lite.agents.ego_status_mlp.config import EgoStatusMLPConfig
 from navsim_lite.agents.ego_status_mlp.features import EgoStatusFeatures, TrajectoryTarget
+from navsim_lite.training.protocol import TrainingSchedule
 
 SHIPPED_CHECKPOINT = Path(__file__).with_name("checkpoint.pt")
 EGO_STATUS_DIM = 8
@@ -62,5 +63,7 @@ class EgoStatusMLPAgent(Agent):
         l1 = nn.functional.l1_loss(predictions["trajectory"], targets["trajectory"])
         return {"loss": l1, "l1": l1.detach()}
 
-    def optimizers(self) -> torch.optim.Optimizer:
+    def optimizers(self, schedule: TrainingSchedule) -> torch.optim.Optimizer:
+        """NAVSIM's constant-rate Adam rather than the learned agents' shared protocol: this baseline
+        reproduces NAVSIM's recipe (the loop still applies the protocol's batch and clipping)."""
         return torch.optim.Adam(self.model.parameters(), lr=self.config.learning_rate)

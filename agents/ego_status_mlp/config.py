@@ -12,7 +12,6 @@ class EgoStatusMLPConfig(AgentConfig):
 
     hidden_dim: int = 256
     learning_rate: float = 1e-3
-    batch_size: int = 64
     num_poses: int = 8
     interval_s: float = 0.5
     use_shipped_checkpoint: bool = True  # load checkpoint.pt beside this file when no --checkpoint is given

@@ -1,4 +1,5 @@
-"""Feature and target builders of the ego-status MLP (their names key the training cache)."""
+"""Feature and target builders of the ego-status MLP (their names key the training cache); its trajectory
+target is the one every learned agent shares."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from navsim_lite.agent import FeatureBuilder, TargetBuilder
-from navsim_lite.scene import AgentInput, Scene
+from navsim_lite.agent import FeatureBuilder
+from navsim_lite.agents.perception.targets import TrajectoryTarget
+from navsim_lite.scene import AgentInput
 
 
 class EgoStatusFeatures(FeatureBuilder):
@@ -22,15 +24,4 @@ class EgoStatusFeatures(FeatureBuilder):
         return {"ego_status": vector.astype(np.float32)}
 
 
-class TrajectoryTarget(TargetBuilder):
-    """``trajectory (N, 3)``: the human's future poses in the current ego frame."""
-
-    def __init__(self, num_poses: int = 8, interval_s: float = 0.5):
-        self.num_poses, self.interval_s = num_poses, interval_s
-
-    @property
-    def name(self) -> str:  # the cache key carries the sampling
-        return f"trajectory_{self.num_poses}x{self.interval_s:g}s"
-
-    def compute_targets(self, scene: Scene) -> dict[str, np.ndarray]:
-        return {"trajectory": scene.future_trajectory(self.num_poses, self.interval_s).astype(np.float32)}
+__all__ = ["EgoStatusFeatures", "TrajectoryTarget"]

@@ -83,9 +83,10 @@ class CacheEntry:
     scoring_scene: object  # navsim_lite.metrics.scene.ScoringScene
     reference_poses: np.ndarray  # (51, 3) global PDM-Closed poses at 0, 0.1 .. 5.0 s
 
-    def score(self, plan_local: np.ndarray, interval_s: float = 0.5):
+    def score(self, plan_local: np.ndarray, interval_s: float = 0.5, explain: bool = True):
         """Score plans ``(N, 3)`` or ``(P, N, 3)`` (rear axle, current ego frame, at ``interval_s``
-        steps) against the cached reference; returns the scorer's `ScoreResult`."""
+        steps) against the cached reference; returns the scorer's `ScoreResult` (without explanations when
+        ``explain`` is False)."""
         from navsim_lite.scoring import score_plans
 
         return score_plans(
@@ -94,6 +95,7 @@ class CacheEntry:
             interval_s,
             reference_poses_global=self.reference_poses,
             profile=self.profile,
+            explain=explain,
         )
 
 

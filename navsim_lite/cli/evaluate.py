@@ -9,10 +9,12 @@ import typer
 from navsim_lite.cli.app import app
 
 
-def _agent_spec(agent: str, overrides: list[str] | None, checkpoint: Path | None):
+def _agent_spec(
+    agent: str, overrides: list[str] | None, checkpoint: Path | None, feature_cache: Path | None = None
+):
     from navsim_lite.registry import AgentSpec, parse_overrides
 
-    return AgentSpec(agent, parse_overrides(overrides or []), checkpoint)
+    return AgentSpec(agent, parse_overrides(overrides or []), checkpoint, feature_cache)
 
 
 def _default_out(kind: str, agent: str) -> Path:
@@ -54,6 +56,12 @@ def eval_command(
         16, "--chunk-size", min=1, help="tokens per agent batch and per part file"
     ),
     limit: int = typer.Option(None, "--limit", min=1, help="evaluate only the first N tokens"),
+    feature_cache: Path = typer.Option(
+        None,
+        "--feature-cache",
+        help="read a learned agent's features from this feature cache (navsim-lite features build) "
+        "instead of rendering the sensors; the scores are the same",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ) -> None:
     """Score an agent on every token of a scene folder: writes scores.csv and summary.json."""
@@ -66,7 +74,7 @@ def eval_command(
         typer.echo(describe_agents())
         typer.echo("choose one with --agent NAME")
         return
-    spec = _agent_spec(agent, overrides, checkpoint)
+    spec = _agent_spec(agent, overrides, checkpoint, feature_cache)
     spec.config()  # an unknown agent or a bad --set fails here, before scenes are opened
     source = SceneDirSource(scenes, split)
     out_dir = out if out is not None else _default_out("eval", agent)
@@ -95,42 +103,104 @@ def eval_command(
 @app.command("train")
 def train_command(
     agent: str = typer.Option(..., "--agent", help="agent name, or package.module:ClassName"),
-    split: str = typer.Option("train", "--split"),
+    split: str = typer.Option("train", "--split", help="split to train on"),
+    val_split: str = typer.Option(
+        None,
+        "--val-split",
+        help="split validated after every epoch (default: val where the folder has it; none: no validation)",
+    ),
+    epochs: int = typer.Option(10, "--epochs"),
+    seed: int = typer.Option(
+        0, "--seed", help="seeds the model initialisation, the data order and the training noise"
+    ),
+    out: Path = typer.Option(None, "--out", help="run folder (default: runs/train-AGENT-TIME)"),
+    resume: bool = typer.Option(
+        False, "--resume", help="continue the interrupted run in --out from its last.pt"
+    ),
     scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
-    out: Path = typer.Option(None, "--out", help="output folder (default: runs/train-AGENT-TIME)"),
-    epochs: int = typer.Option(10, "--epochs", min=1),
-    seed: int = typer.Option(0, "--seed"),
-    threads: int = typer.Option(1, "--threads", min=1, help="torch.set_num_threads"),
-    batch_size: int = typer.Option(None, "--batch-size", min=1, help="default: the agent config's"),
+    feature_cache: Path = typer.Option(
+        None, "--feature-cache", help="feature/target cache folder (default: the feature cache's own)"
+    ),
+    train_fraction: float = typer.Option(
+        1.0, "--train-fraction", help="train on this seeded share of the split's tokens (learning curves)"
+    ),
+    val_tokens: int = typer.Option(
+        None,
+        "--val-tokens",
+        min=0,
+        help="validate on a fixed subset of this many val tokens (default 0: the whole val split)",
+    ),
+    metric_cache: Path = typer.Option(
+        None, "--metric-cache", help="metric cache for validation (default: $NAVSIM_LITE_CACHE/metric_cache)"
+    ),
+    batch_size: int = typer.Option(None, "--batch-size", help="global batch (default: the protocol's 32)"),
+    threads: int = typer.Option(1, "--threads", min=1, help="torch.set_num_threads per process"),
     overrides: list[str] = typer.Option(None, "--set", help="agent config override key=value (repeatable)"),
-    checkpoint: Path = typer.Option(None, "--checkpoint", help="start from these weights"),
-    cache: Path = typer.Option(None, "--cache", help="feature/target cache (default: OUT/cache)"),
+    checkpoint: Path = typer.Option(None, "--checkpoint", help="start a fresh run from these weights"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ) -> None:
-    """Train a learned agent through its training hooks; writes checkpoint.pt and train_log.json."""
+    """Train a learned agent under the shared protocol; writes last.pt, best.pt, checkpoint.pt, train.json and
+    train.png into --out. Under torchrun (--nproc-per-node N) the global batch is split across the ranks."""
     from navsim_lite.evaluation.sources import SceneDirSource
-    from navsim_lite.evaluation.training import TrainingConfig, train
+    from navsim_lite.training.loop import TrainingConfig, train
+    from navsim_lite.training.protocol import PROTOCOL
+    from navsim_lite.training.validation import DEFAULT_VAL_TOKENS
 
     spec = _agent_spec(agent, overrides, checkpoint)
     spec.config()
+    if out is None and resume:
+        from navsim_lite.errors import InputError
+
+        raise InputError("--resume: name the run folder to continue with --out")
+    source = SceneDirSource(scenes, split)
+    source.resolved_split()  # an unknown split fails here, before any work
     out_dir = out if out is not None else _default_out("train", agent)
     log = train(
         TrainingConfig(
             agent=spec,
-            source=SceneDirSource(scenes, split),
+            source=source,
             out_dir=out_dir,
+            val_source=_val_source(scenes, source, val_split),
             epochs=epochs,
             seed=seed,
+            train_fraction=train_fraction,
+            batch_size=batch_size if batch_size is not None else PROTOCOL.batch_size,
+            val_tokens=val_tokens if val_tokens is not None else DEFAULT_VAL_TOKENS,
+            feature_cache=feature_cache,
+            metric_cache=metric_cache,
+            resume=resume,
             threads=threads,
-            cache_dir=cache,
-            batch_size=batch_size,
             progress=progress,
         )
     )
+    if not log:  # a torchrun rank other than 0: rank 0 reports
+        return
+    final = log["history"][-1]
+    val = final.get("val")
     typer.echo(
-        f"{log['agent']}: {log['num_samples']} samples, {epochs} epochs, final loss "
-        f"{log['epochs'][-1]['loss']:.4f} -> {out_dir / 'checkpoint.pt'}"
+        f"{log['agent']}: {log['train']['num_tokens']} samples, {log['epochs_done']} epochs, final loss "
+        f"{final['train_loss']['loss']:.4f}"
+        + (f", val PDMS {val['pdms']:.4f} (best {log['best']['val']['pdms']:.4f})" if val else "")
+        + f" -> {log['files']['checkpoint']}"
     )
+
+
+def _val_source(scenes: Path | None, train_source, val_split: str | None):
+    """The val split's source: --val-split (none: no validation), else val where the folder has it."""
+    from navsim_lite.evaluation.sources import SceneDirSource
+
+    if val_split is not None:
+        if val_split.lower() == "none":
+            return None
+        source = SceneDirSource(scenes, val_split)
+        if source.resolved_split() is None:
+            from navsim_lite.errors import InputError
+
+            raise InputError(f"--val-split {val_split!r}: {source.scene_dir} has no split index")
+        return source
+    from navsim_lite.io import SceneSet
+
+    return SceneDirSource(scenes, "val") if "val" in SceneSet(train_source.scene_dir).splits() else None
 
 
 @app.command("leaderboard")

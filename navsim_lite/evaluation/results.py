@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from navsim_lite.errors import InputError
+from navsim_lite.evaluation import plan_metrics, statistics
 
 # NAVSIM v1.1's CSV columns (pdm-score.md §5.1); DDC is reported with weight 0 in PDMS.
 SUB_SCORES = (
@@ -170,22 +171,69 @@ def _parse_cell(key: str, text: str, path: Path, line: int) -> Any:
         return text
 
 
+def valid_values(rows: Sequence[Mapping[str, Any]], column: str) -> list[float]:
+    """``column`` of the valid rows, skipping missing and NaN values (pdm-score.md §5.1)."""
+    values = [float(r[column]) for r in rows if r.get("valid") and r.get(column) is not None]
+    return [v for v in values if not math.isnan(v)]
+
+
 def mean_of_valid(rows: Sequence[Mapping[str, Any]], column: str) -> float | None:
     """NAVSIM's aggregation: the mean over valid rows, skipping missing values (pdm-score.md §5.1)."""
-    values = [float(r[column]) for r in rows if r.get("valid") and r.get(column) is not None]
-    values = [v for v in values if not math.isnan(v)]
+    values = valid_values(rows, column)
     return math.fsum(values) / len(values) if values else None
 
 
+METRIC_COLUMNS = {**{name: name for name in SUB_SCORES}, "pdms": "score"}  # summary name -> scores.csv column
+
+
 def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """``num_scenes``, ``num_failed`` and ``metrics``: the mean of each sub-score and ``pdms``, the mean
-    per-token score (not the score of the mean sub-scores, navsim#116)."""
-    metrics = {name: mean_of_valid(rows, name) for name in SUB_SCORES}
-    metrics["pdms"] = mean_of_valid(rows, "score")
-    return {
+    """``num_scenes``, ``num_failed``, ``metrics``: the mean of each sub-score and ``pdms``, the mean
+    per-token score (not the score of the mean sub-scores, navsim#116), and ``confidence_intervals`` of
+    those means; ``l2_m`` where the plans have L2 columns, ``modes`` where the agent has several."""
+    metrics = {name: mean_of_valid(rows, column) for name, column in METRIC_COLUMNS.items()}
+    summary: dict[str, Any] = {
         "num_scenes": len(rows),
         "num_failed": sum(1 for r in rows if not r.get("valid")),
         "metrics": metrics,
+        "confidence_intervals": confidence_intervals(rows),
+    }
+    l2 = {column.removeprefix("l2_"): mean_of_valid(rows, column) for column in plan_metrics.L2_COLUMNS}
+    if any(value is not None for value in l2.values()):
+        summary["l2_m"] = l2
+    modes = mode_summary(rows)
+    if modes is not None:
+        summary["modes"] = modes
+    return summary
+
+
+def confidence_intervals(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The bootstrap interval ``[low, high]`` over valid tokens of every mean in ``metrics``, and the
+    bootstrap's settings (`navsim_lite.evaluation.statistics`)."""
+    intervals = {
+        name: statistics.bootstrap_interval(valid_values(rows, column))
+        for name, column in METRIC_COLUMNS.items()
+    }
+    return {
+        **statistics.bootstrap_settings(),
+        "metrics": {name: None if ci is None else list(ci) for name, ci in intervals.items()},
+    }
+
+
+def mode_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
+    """Means over the valid tokens with modes: the driven plan's PDMS, the best mode's (oracle), the mean
+    mode's, how often the driven plan is the best, the modes' endpoint spread; None without modes."""
+    moded = [r for r in rows if r.get("valid") and plan_metrics.has_modes(r)]
+    if not moded:
+        return None
+    counts = sorted({int(r[plan_metrics.NUM_MODES]) for r in moded})
+    return {
+        "k": counts[0] if len(counts) == 1 else counts,
+        "num_tokens": len(moded),
+        "driven_pdms": mean_of_valid(moded, "score"),
+        "oracle_pdms": mean_of_valid(moded, plan_metrics.ORACLE_SCORE),
+        "mean_pdms": mean_of_valid(moded, plan_metrics.MEAN_MODE_SCORE),
+        "driven_is_best_rate": mean_of_valid(moded, plan_metrics.DRIVEN_IS_BEST),
+        "diversity_m": mean_of_valid(moded, plan_metrics.MODE_DIVERSITY_M),
     }
 
 

@@ -18,16 +18,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
+import numpy as np
+
 from navsim_lite.agent import Agent, Trajectory, token_seed
 from navsim_lite.errors import InputError
-from navsim_lite.evaluation import results
+from navsim_lite.evaluation import plan_metrics, results
 from navsim_lite.evaluation.sources import SceneSource
 from navsim_lite.registry import AgentSpec, config_to_dict
 from navsim_lite.scene import Scene
 
 
 class Scorer(Protocol):
-    """Scores one token's plan: returns NAVSIM's sub-score columns, ``score`` and explanation columns."""
+    """Scores one token's plan: returns NAVSIM's sub-score columns, ``score`` and explanation columns.
+
+    A scorer may also have ``score_modes(scene, modes (K, N, 3), interval_s) -> (K,)``, the PDMS of each of
+    a multi-modal agent's modes in one batch; without it the runner scores the modes one by one."""
 
     profile: str
     version: str
@@ -105,14 +110,29 @@ class ChunkWorker:
             plans_out[token] = plan.poses.tolist()
             try:
                 row = {"token": token, "valid": True, **self.scorer.score(scene, plan)}
+                row["valid"] = bool(row.get("valid", True))
+                if plan.modes is not None and row["valid"]:
+                    mode_scores = self._mode_scores(scene, plan)
+                    row.update(plan_metrics.mode_columns(row["score"], mode_scores, plan.modes))
             except Exception:
                 rows[token] = results.invalid_row(token, f"scoring failed: {_describe_current()}")
                 continue
-            row["valid"] = bool(row.get("valid", True))
+            if not self.agent.requires_scene:  # a privileged agent may replay the human future itself
+                row.update(
+                    plan_metrics.displacement_errors(plan.poses, plan.interval_s, scene.future_trajectory())
+                )
             rows[token] = row
         scoring_s = time.perf_counter() - started
         scorer = {"profile": str(self.scorer.profile), "version": str(self.scorer.version)}
         return ChunkResult(job.index, [rows[t] for t in job.tokens], agent_s, scoring_s, scorer, plans_out)
+
+    def _mode_scores(self, scene: Scene, plan: Trajectory) -> np.ndarray:
+        """PDMS ``(K,)`` of every mode: one batched call where the scorer has one, else mode by mode."""
+        if hasattr(self.scorer, "score_modes"):
+            return np.asarray(self.scorer.score_modes(scene, plan.modes, plan.interval_s), dtype=np.float64)
+        return np.array(
+            [self.scorer.score(scene, Trajectory(m, plan.interval_s))["score"] for m in plan.modes]
+        )
 
     def _plans(self, tokens, inputs, scenes, seed) -> list[Trajectory | str]:
         """One plan per token, or the error message of that token. The batch is tried first; when it
@@ -272,11 +292,26 @@ def _manifest(config: EvaluationConfig, tokens: Sequence[str]) -> dict[str, Any]
         "agent": config.agent.agent,
         "overrides": [list(kv) for kv in config.agent.overrides],
         "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
+        "checkpoint_sha256": _checkpoint_sha256(config.agent.checkpoint),
         "source": config.source.describe(),
         "seed": config.seed,
         "chunk_size": config.chunk_size,
         "tokens": list(tokens),
     }
+
+
+def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
+    """Identifies the weights whatever their path: runs of one agent that differ only in their checkpoint
+    are training-seed replicas for `navsim-lite report table --seeds-group-by agent`."""
+    if checkpoint is None or not Path(checkpoint).is_file():
+        return None
+    import hashlib
+
+    digest = hashlib.sha256()
+    with Path(checkpoint).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _part_path(out_dir: Path, index: int) -> Path:
@@ -345,7 +380,8 @@ def evaluate(
     out = Path(config.out_dir)
     # built here first, also for N workers: a bad checkpoint or config fails before the run folder exists
     local_worker = ChunkWorker(config.agent, config.source, config.scorer_factory)
-    _prepare_run_dir(config, _manifest(config, tokens))
+    manifest = _manifest(config, tokens)
+    _prepare_run_dir(config, manifest)
 
     chunks = [tuple(tokens[i : i + config.chunk_size]) for i in range(0, len(tokens), config.chunk_size)]
     done = _load_done(out, len(chunks))
@@ -399,6 +435,7 @@ def evaluate(
         },
         "agent_config": config_to_dict(agent_config),
         "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
+        "checkpoint_sha256": manifest["checkpoint_sha256"],
     }
     results.atomic_write_json(out / results.SUMMARY_FILE, summary)
     return summary

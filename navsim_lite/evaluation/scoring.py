@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from navsim_lite.agent import Trajectory
 from navsim_lite.scene import Scene
 
@@ -31,9 +33,10 @@ class MetricCacheScorer:
         self.cache = MetricCache(cache_root, source, profile)
         self.profile = profile
         self.version = code_version()
+        self._last: tuple[Scene, Any] | None = None
 
     def score(self, scene: Scene, trajectory: Trajectory) -> dict[str, Any]:
-        result = self.cache.get_scene(scene).score(trajectory.poses, interval_s=trajectory.interval_s)
+        result = self._entry(scene).score(trajectory.poses, interval_s=trajectory.interval_s)
         row = result.rows()[0]
         reason = row.pop("reason", None)
         if reason:
@@ -45,6 +48,18 @@ class MetricCacheScorer:
         row["time_to_at_fault_collision_s"] = _finite(result.time_to_at_fault_collision_s[0])
         row["time_to_ttc_infraction_s"] = _finite(result.time_to_ttc_infraction_s[0])
         return row
+
+    def score_modes(self, scene: Scene, modes: np.ndarray, interval_s: float) -> np.ndarray:
+        """PDMS ``(K,)`` of ``modes (K, N, 3)``, simulated and scored in one batch; each mode is scored as if
+        it were driven (against the reference alone), so the driven plan's own mode gets its score."""
+        return self._entry(scene).score(modes, interval_s=interval_s, explain=False).score
+
+    def _entry(self, scene: Scene):
+        """The scene's cache entry, read once for its plan and its modes (the runner passes both the same
+        scene object)."""
+        if self._last is None or self._last[0] is not scene:
+            self._last = (scene, self.cache.get_scene(scene))
+        return self._last[1]
 
 
 def _finite(value) -> float | None:

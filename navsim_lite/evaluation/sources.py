@@ -84,6 +84,10 @@ class SceneDirSource:
     def scene(self, token: str) -> Scene:
         return self._set().scene(token)
 
+    def log_path(self, log_name: str) -> Path:
+        """The .mcap file of log ``log_name`` (the feature cache keys its shards by the file's bytes)."""
+        return self._set().log_path(log_name)
+
     def describe(self) -> dict[str, Any]:
         return {
             "scenes": str(self.scene_dir),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from navsim_lite.errors import InputError
-from navsim_lite.evaluation.sources import LogsSource
+from navsim_lite.evaluation.sources import SceneDirSource
 from navsim_lite.registry import AgentSpec
 from tests.evaluation.helpers import make_logs, straight_log
 
@@ -30,32 +30,54 @@ def test_human_replays_the_logged_future():
         agent.compute_trajectory([log.agent_input(token)])
 
 
+def _scene_folder(root):
+    """The in-memory fixture logs as .mcap files (training reads features through the feature cache,
+    which keys them by log file)."""
+    from navsim_lite.io import SceneSet, write_log
+
+    scene_set = SceneSet.create(root)
+    for log in make_logs():
+        scene_set.add_log(log.name, write_log(log, root / f"{log.name}.mcap"))
+    scene_set.write_index()
+    return root
+
+
+def _train(scenes, out, spec):
+    from navsim_lite.training.loop import TrainingConfig, train
+
+    features = scenes / "features"
+    # 50 steps (one batch per epoch): under the protocol's gradient clipping the net needs about 40
+    # to plan the fastest log within 5 m
+    return train(
+        TrainingConfig(spec, SceneDirSource(scenes), out, epochs=50, feature_cache=features, progress=False)
+    )
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     pytest.importorskip("torch")
-    from navsim_lite.evaluation.training import TrainingConfig, train
-
+    scenes = _scene_folder(tmp_path_factory.mktemp("logs"))
     out = tmp_path_factory.mktemp("train")
     spec = AgentSpec("ego_status_mlp", (("hidden_dim", "32"), ("learning_rate", "1e-2")))
-    log = train(TrainingConfig(spec, LogsSource(make_logs()), out, epochs=30, seed=0, progress=False))
-    return spec, out, log
+    return spec, out, _train(scenes, out, spec), scenes
 
 
 def test_ego_status_mlp_learns_and_saves_a_weights_only_checkpoint(trained):
     import torch
 
-    spec, out, log = trained
-    losses = [e["loss"] for e in log["epochs"]]
+    spec, out, log, scenes = trained
+    losses = [e["train_loss"]["loss"] for e in log["history"]]
     assert losses[-1] < 0.3 * losses[0]
-    assert log["num_samples"] == 28
+    assert log["train"]["num_tokens"] == 28
     payload = torch.load(out / "checkpoint.pt", weights_only=True)
-    assert payload["agent"] == "ego_status_mlp" and payload["training"]["epochs"] == 30
-    # features and targets were cached per builder name
-    assert len(list((out / "cache" / "ego_status_v1").glob("*.npz"))) == 28
+    # without a val split the checkpoint that ships is the last epoch's
+    assert payload["agent"] == "ego_status_mlp" and payload["training"]["epoch"] == 49
+    # features and targets were cached per builder, one shard per log
+    assert len(list((scenes / "features" / "ego_status_v1-v1").glob("*.npz"))) == 4
 
 
 def test_ego_status_mlp_checkpoint_reproduces_the_learned_plans(trained):
-    spec, out, _ = trained
+    spec, out, *_ = trained
     agent = AgentSpec(spec.agent, spec.overrides, out / "checkpoint.pt").build()
     log = straight_log("fast", 12.5)
     (plan,) = agent.compute_trajectory([log.agent_input(log.tokens()[0])])
@@ -64,7 +86,7 @@ def test_ego_status_mlp_checkpoint_reproduces_the_learned_plans(trained):
 
 
 def test_ego_status_mlp_rejects_mismatched_or_missing_weights(trained, tmp_path):
-    spec, out, _ = trained
+    spec, out, *_ = trained
     with pytest.raises(InputError, match="does not fit agent 'ego_status_mlp'"):
         AgentSpec("ego_status_mlp", (("hidden_dim", "16"),), out / "checkpoint.pt").build()
     with pytest.raises(InputError, match="no such file"):
@@ -75,11 +97,9 @@ def test_ego_status_mlp_rejects_mismatched_or_missing_weights(trained, tmp_path)
 
 
 def test_training_is_seeded(trained, tmp_path):
-    from navsim_lite.evaluation.training import TrainingConfig, train
-
-    spec, _, first = trained
-    again = train(TrainingConfig(spec, LogsSource(make_logs()), tmp_path, epochs=30, seed=0, progress=False))
-    assert [e["loss"] for e in again["epochs"]] == [e["loss"] for e in first["epochs"]]
+    spec, _, first, scenes = trained
+    again = _train(scenes, tmp_path, spec)
+    assert [e["train_loss"] for e in again["history"]] == [e["train_loss"] for e in first["history"]]
 
 
 def test_shipped_checkpoint_is_small_and_drives_forward():

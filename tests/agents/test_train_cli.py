@@ -10,9 +10,11 @@ from navsim_lite.cli import main
 def test_train_then_evaluate_the_checkpoint(scene_dir, tmp_path, capsys):
     out = tmp_path / "train"
     args = ["train", "--agent", "ego_status_mlp", "--scenes", str(scene_dir), "--out", str(out)]
+    args += ["--feature-cache", str(tmp_path / "features")]
     assert main([*args, "--epochs", "3", "--set", "hidden_dim=16", "--no-progress"]) == 0
-    log = json.loads((out / "train_log.json").read_text())
-    assert log["num_samples"] == 5 and log["source"]["split"] == "train" and len(log["epochs"]) == 3
+    log = json.loads((out / "train.json").read_text())
+    assert log["train"]["num_tokens"] == 5 and log["train"]["split"] == "train" and len(log["history"]) == 3
+    assert log["val"] is None  # the folder has no val split: trained without validation
     assert "5 samples, 3 epochs" in capsys.readouterr().out
 
     run = tmp_path / "eval"

@@ -151,18 +151,19 @@ class SlowAgent(NoisyAgent):
         return super().compute_trajectory(agent_inputs, scenes, seeds)
 
 
-def write_scene_dir(root: Path) -> Path:
-    """Three fixture logs as .mcap under ``root`` with a split index: test = road-a, road-b; train = road-c."""
+def write_scene_dir(root: Path, splits: tuple[str, str, str] = ("test", "test", "train")) -> Path:
+    """Three fixture logs road-a, road-b, road-c (5 tokens each) as .mcap under ``root``, with a split index
+    that puts each log in the split ``splits`` names for it."""
     from navsim_lite.io import SceneSet, write_log
     from tests.fixtures.logs import straight_road_log
 
     scene_set = SceneSet.create(root)
-    splits: dict[str, list[str]] = {"test": [], "train": []}
-    for seed, (name, split) in enumerate([("road-a", "test"), ("road-b", "test"), ("road-c", "train")]):
+    tokens: dict[str, list[str]] = {split: [] for split in splits}
+    for seed, (name, split) in enumerate(zip(("road-a", "road-b", "road-c"), splits, strict=True)):
         log = straight_road_log(name=name, num_ticks=90, seed=seed)
         scene_set.add_log(name, write_log(log, root / f"{name}.mcap"))
-        splits[split] += log.tokens()
-    for split, tokens in splits.items():
-        scene_set.set_split(split, tokens)
+        tokens[split] += log.tokens()
+    for split, split_tokens in tokens.items():
+        scene_set.set_split(split, split_tokens)
     scene_set.write_index()
     return root
