@@ -4,7 +4,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-AGENT ?= pdm_closed
+AGENT ?= diffe2e
 PYTEST_ARGS ?=
 
 .PHONY: eval test install install-dev lint

@@ -54,3 +54,57 @@ def table_command(
     else:
         atomic_write_text(out, text)
         typer.echo(f"{len(table['rows'])} rows -> {out}")
+
+
+@report_app.command("perception")
+def perception_command(
+    agent: str = typer.Option(..., "--agent", help="a learned agent on the shared perception trunk"),
+    split: str = typer.Option("test", "--split"),
+    scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
+    checkpoint: Path = typer.Option(None, "--checkpoint", help="weights (default: the shipped checkpoint)"),
+    feature_cache: Path = typer.Option(
+        None, "--feature-cache", help="feature/target cache folder (default: the feature cache's own)"
+    ),
+    overrides: list[str] = typer.Option(None, "--set", help="agent config override key=value (repeatable)"),
+    out: Path = typer.Option(None, "--out", help="also write the figures to this JSON file"),
+) -> None:
+    """BEV semantic mIoU (and IoU per class) and vehicle detection recall at 2 m of a learned agent's
+    perception heads on a split, from its cached features and targets."""
+    import json
+
+    import numpy as np
+    import torch
+
+    from navsim_lite.agents.perception.decoder import Perception
+    from navsim_lite.errors import InputError
+    from navsim_lite.evaluation.results import atomic_write_text
+    from navsim_lite.evaluation.sources import SceneDirSource
+    from navsim_lite.registry import AgentSpec, parse_overrides
+    from navsim_lite.training.dataset import load_split
+    from navsim_lite.training.validation import perception_counts
+
+    learner = AgentSpec(agent, parse_overrides(overrides or []), checkpoint).build()
+    perception = getattr(learner.model, "perception", None)
+    if not isinstance(perception, Perception):
+        raise InputError(
+            f"--agent {agent}: is not built on the shared perception trunk (no BEV or box heads)"
+        )
+    source = SceneDirSource(scenes, split)
+    data = load_split(learner, source, source.tokens(), feature_cache)
+    counts = perception_counts()
+    learner.model.eval()
+    with torch.no_grad():
+        for start in range(0, len(data), 32):
+            features, targets = data.batch(np.arange(start, min(start + 32, len(data))))
+            predictions = perception(features)  # the heads do not depend on the planner or its noise
+            counts.add(
+                {k: v.numpy() for k, v in predictions.items()}, {k: v.numpy() for k, v in targets.items()}
+            )
+    result = {"agent": agent, "split": source.resolved_split(), "tokens": len(data), **counts.result()}
+    if out is not None:
+        atomic_write_text(out, json.dumps(result, indent=1))
+    ious = ", ".join(f"{name} {iou * 100:.1f}" for name, iou in result["bev_iou"].items())
+    typer.echo(
+        f"{agent} on {result['split']} ({len(data)} tokens): BEV mIoU {result['bev_miou'] * 100:.1f} ({ious}); "
+        f"detection recall at 2 m {result['detection_recall_2m'] * 100:.1f} of {result['vehicles']} vehicles"
+    )

@@ -116,7 +116,40 @@ def detection_recall(
     return found / total if total else float("nan")
 
 
+class PerceptionCounts:
+    """Counts summed over batches, for a dataset-wide BEV mIoU and detection recall. ``add`` takes a
+    learned agent's predictions (``bev_semantic_logits (B, 7, 32, 64)``, ``agent_boxes (B, 30, 5)``,
+    ``agent_logits (B, 30)``) and targets (``bev_semantic (B, 32, 64)``, ``agent_boxes (B, 30, 5)``,
+    ``agent_valid (B, 30)``) as numpy arrays."""
+
+    def __init__(self, class_names: tuple[str, ...]):
+        self.class_names = class_names
+        self.confusion = np.zeros((len(class_names), len(class_names)), dtype=np.int64)
+        self.found = self.total = 0
+
+    def add(self, predictions, targets) -> None:
+        self.confusion += bev_confusion(
+            predictions["bev_semantic_logits"], targets["bev_semantic"], len(self.class_names)
+        )
+        existence = 1.0 / (1.0 + np.exp(-np.asarray(predictions["agent_logits"], dtype=np.float64)))
+        found, total = detection_matches(
+            predictions["agent_boxes"], existence, targets["agent_boxes"], targets["agent_valid"]
+        )
+        self.found, self.total = self.found + found, self.total + total
+
+    def result(self) -> dict:
+        """``{"bev_miou", "bev_iou": {class: IoU}, "detection_recall_2m", "vehicles"}``."""
+        ious = iou_per_class(self.confusion)
+        return {
+            "bev_miou": mean_iou(self.confusion),
+            "bev_iou": {name: float(iou) for name, iou in zip(self.class_names, ious, strict=True)},
+            "detection_recall_2m": self.found / self.total if self.total else float("nan"),
+            "vehicles": self.total,
+        }
+
+
 __all__ = [
+    "PerceptionCounts",
     "DETECTION_RADIUS_M",
     "EXISTENCE_THRESHOLD",
     "NUM_BEV_CLASSES",

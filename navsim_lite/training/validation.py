@@ -48,10 +48,11 @@ class Validator:
         self.seeds = [token_seed(EVAL_SEED, token) for token in data.tokens]
 
     def __call__(self, agent) -> dict[str, Any]:
-        """``{"pdms", "l2_m", "loss": {term: mean}}`` over the subset."""
+        """``{"pdms", "l2_m", "loss": {term: mean}}`` over the subset, plus ``"perception"`` (BEV mIoU,
+        detection recall at 2 m) for agents on the shared perception trunk."""
         import torch
 
-        plans, loss_sums = [], {}
+        plans, loss_sums, perception = [], {}, None
         agent.model.eval()
         with torch.no_grad():
             for start in range(0, len(self.data), self.batch_size):
@@ -63,6 +64,9 @@ class Validator:
                 predictions = agent.forward(features, targets, self._generators(indices))
                 for key, value in agent.compute_loss(features, targets, predictions).items():
                     loss_sums[key] = loss_sums.get(key, 0.0) + float(value) * len(indices)
+                if "bev_semantic_logits" in predictions:  # agents on the shared perception trunk
+                    perception = perception or perception_counts()
+                    perception.add(_numpy(predictions), _numpy(targets))
         plans = np.concatenate(plans)
         truth = self.data.targets["trajectory"].astype(np.float64)
         l2 = float(np.linalg.norm(plans[..., :2] - truth[..., :2], axis=-1).mean())
@@ -74,7 +78,20 @@ class Validator:
             "pdms": float(np.mean(pdms)),
             "l2_m": l2,
             "loss": {key: total / len(self.data) for key, total in loss_sums.items()},
+            **({"perception": perception.result()} if perception is not None else {}),
         }
 
     def _generators(self, indices: np.ndarray) -> list:
         return [torch_generator(self.seeds[i]) for i in indices]
+
+
+def perception_counts():
+    """Counts for BEV mIoU and detection recall over the shared trunk's classes."""
+    from navsim_lite.agents.perception.targets import BEV_CLASSES
+    from navsim_lite.evaluation.perception_metrics import PerceptionCounts
+
+    return PerceptionCounts(BEV_CLASSES)
+
+
+def _numpy(tensors) -> dict[str, np.ndarray]:
+    return {key: value.detach().numpy() for key, value in tensors.items()}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from navsim_lite.evaluation.perception_metrics import (
+    PerceptionCounts,
     bev_confusion,
     bev_miou,
     detection_matches,
@@ -79,3 +80,23 @@ def test_matching_is_one_to_one_closest_first():
     # closest pair first: (1, 0) goes to the vehicle at 1.5 (0.5 m), leaving (-1, 0) for the one at 0
     two = _boxes((1.0, 0.0), (-1.0, 0.0))
     assert detection_matches(two, np.array([[0.9, 0.9, 0, 0]]), targets, valid) == (2, 2)
+
+
+def test_perception_counts_pool_batches_before_dividing():
+    """Dataset-wide figures come from counts summed over batches, not from averaged batch figures."""
+    counts = PerceptionCounts(("background", "road"))
+    target = np.zeros((1, 2, 2), dtype=np.uint8)
+    target[0, 0, :] = 1
+    logits = np.zeros((1, 2, 2, 2))
+    logits[0, 1, 0, :] = 1.0  # road exactly where it is
+    boxes = np.zeros((1, 3, 5))
+    boxes[0, :2, :2] = [[10.0, 0.0], [20.0, 5.0]]
+    valid = np.array([[1, 1, 0]])
+    found = {"bev_semantic_logits": logits, "agent_boxes": boxes, "agent_logits": np.full((1, 3), 5.0)}
+    missed = {**found, "agent_logits": np.full((1, 3), -5.0)}  # existence below 0.5: nothing detected
+    batch = {"bev_semantic": target, "agent_boxes": boxes, "agent_valid": valid}
+    counts.add(found, batch)
+    counts.add(missed, batch)
+    result = counts.result()
+    assert result["bev_miou"] == 1.0 and result["bev_iou"] == {"background": 1.0, "road": 1.0}
+    assert result["vehicles"] == 4 and result["detection_recall_2m"] == 0.5
