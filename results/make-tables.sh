@@ -1,0 +1,23 @@
+#!/usr/bin/env sh
+# Prints the README's result tables from the run folders in results/ (run from the repository root).
+set -e
+R=results/eval
+ORDER="human pdm_closed_mpc pdm_closed diffe2e diffusiondrive transfuser ego_status_mlp constant_velocity"
+runs() { for a in $ORDER; do ls -d "$R/$a-$1" "$R/$a"-s[0-9]-"$1" 2>/dev/null || true; done; }
+for split in test real-nuscenes real-ngsim; do
+  echo "### $split"; echo
+  navsim-lite report table $(runs "$split") --seeds-group-by agent; echo
+done
+echo "### paired (test)"; echo
+learned=$(ls -d "$R"/*-s[0-9]-test)
+paired() { navsim-lite report table "$@" --seeds-group-by agent | sed -n '/^| comparison/,/^Per-token/p'; echo; }
+paired $learned --paired diffe2e diffusiondrive
+paired $learned --paired diffe2e transfuser
+paired $learned "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
+paired $learned "$R/ego_status_mlp-test" --paired diffe2e ego_status_mlp
+echo "### diffe2e inference ablations (test)"; echo
+navsim-lite report table "$R/diffe2e-s0-test" results/ablation/diffe2e-s0-*; echo
+echo "### training length (test)"; echo
+navsim-lite report table "$R/transfuser-s0-test" "$R"/transfuser-s0-e10-test 2>/dev/null || true
+navsim-lite report table "$R/transfuser-s0-e10-test" "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp \
+  | sed -n '/^| comparison/,/^Per-token/p'
