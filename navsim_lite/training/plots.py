@@ -15,7 +15,7 @@ def write_training_plot(path: Path, epochs: Sequence[Mapping[str, Any]], title: 
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
-    figure = Figure(figsize=(11, 4), layout="constrained")
+    figure = Figure(figsize=(13, 4.5), layout="constrained")
     FigureCanvasAgg(figure)
     losses, scores = figure.subplots(1, 2)
     numbers = [record["epoch"] + 1 for record in epochs]
@@ -26,12 +26,13 @@ def write_training_plot(path: Path, epochs: Sequence[Mapping[str, Any]], title: 
             (n, r["val"]["loss"][term]) for n, r in zip(numbers, epochs, strict=True) if r.get("val")
         ]
         if validated:
-            losses.plot(*zip(*validated, strict=True), "s--", color=colour, label=f"val {term}")
+            losses.plot(*zip(*validated, strict=True), "s--", color=colour)  # same colour: one legend entry
     losses.set(xlabel="epoch", ylabel="loss", title="loss terms (val dashed)")
     values = [value for r in epochs for value in r["train_loss"].values()]
     if min(values) > 0 and max(values) > 10 * min(values):  # terms of different magnitudes
         losses.set_yscale("log")
-    losses.legend(fontsize="small")
+    # outside the axes: the terms are many and their curves fill the plot
+    losses.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     validated = [(n, r["val"]["pdms"]) for n, r in zip(numbers, epochs, strict=True) if r.get("val")]
     if validated:
         scores.plot(*zip(*validated, strict=True), "o-", color="C3")
