@@ -22,6 +22,7 @@ from navsim_lite.agents.perception.diffusion import (  # noqa: E402
 )
 from navsim_lite.training.protocol import TrainingSchedule  # noqa: E402
 from tests.learned.tiny_inputs import (  # noqa: E402
+    fitted,
     infer,
     random_features,
     random_targets,
@@ -46,10 +47,7 @@ def tiny_config(**overrides) -> DiffE2EConfig:
 
 
 def fitted_agent(**overrides) -> DiffE2EAgent:
-    torch.manual_seed(0)
-    agent = DiffE2EAgent(tiny_config(**overrides))
-    agent.fit_data_statistics(train_trajectories())
-    return agent
+    return fitted(DiffE2EAgent, tiny_config(**overrides))
 
 
 # --- schedule -------------------------------------------------------------------------------------------

@@ -21,6 +21,7 @@ from navsim_lite.agents.diffusiondrive.schedule import (  # noqa: E402
 )
 from navsim_lite.errors import InputError  # noqa: E402
 from tests.learned.tiny_inputs import (  # noqa: E402
+    fitted,
     infer,
     random_features,
     random_targets,
@@ -45,10 +46,7 @@ def tiny_config(**overrides) -> DiffusionDriveConfig:
 
 
 def fitted_agent(**overrides) -> DiffusionDriveAgent:
-    torch.manual_seed(0)
-    agent = DiffusionDriveAgent(tiny_config(**overrides))
-    agent.fit_data_statistics(train_trajectories())
-    return agent
+    return fitted(DiffusionDriveAgent, tiny_config(**overrides))
 
 
 # --- data statistics ------------------------------------------------------------------------------------

@@ -72,3 +72,12 @@ def infer(agent, features, seeds) -> dict:
     agent.model.eval()
     with torch.no_grad():
         return agent.forward(features, generators=seeded(seeds))
+
+
+def fitted(agent_class, config):
+    """An agent of ``config`` (seeded initialisation) with its data statistics fitted on
+    `train_trajectories`."""
+    torch.manual_seed(0)
+    agent = agent_class(config)
+    agent.fit_data_statistics(train_trajectories())
+    return agent
