@@ -21,3 +21,6 @@ echo "### training length (test)"; echo
 navsim-lite report table "$R/transfuser-s0-test" "$R"/transfuser-s0-e10-test 2>/dev/null || true
 navsim-lite report table "$R/transfuser-s0-e10-test" "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp \
   | sed -n '/^| comparison/,/^Per-token/p'
+echo; echo "### diffe2e training stages (test)"; echo
+navsim-lite report table "$R/diffe2e-s0-test" "$R/diffe2e-s0-onestage-test" \
+  --paired "diffe2e (diffe2e-s0-onestage-test)" "diffe2e (diffe2e-s0-test)"
