@@ -57,9 +57,9 @@ class PerceptionConfig:
 
 @dataclass
 class LearnedAgentConfig(AgentConfig):
-    """What every learned agent's configuration has: the shared trunk, the batch size of the shared
-    training protocol (agents.md §8.6) and whether to load the checkpoint shipped beside the agent."""
+    """What every learned agent's configuration has: the shared trunk and whether to load the checkpoint
+    shipped beside the agent. The batch size is the training protocol's (`navsim_lite.training.protocol`,
+    ``--batch-size``), the same for every agent, so it is not an agent setting."""
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    batch_size: int = 32
     use_shipped_checkpoint: bool = True  # load checkpoint.pt beside the agent's module when no --checkpoint
