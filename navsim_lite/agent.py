@@ -291,7 +291,24 @@ class Agent:
         try:
             self.model.load_state_dict(payload["state_dict"])
         except RuntimeError as error:
-            raise InputError(f"--checkpoint {path}: does not fit agent {self.name!r}: {error}") from None
+            hint = _configuration_hint(payload.get("config"), self.config)
+            raise InputError(f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}") from None
+
+
+def _configuration_hint(saved: Any, config: AgentConfig) -> str:
+    """Where a checkpoint was trained with other settings (an ablation's, say), the ``--set`` options
+    that rebuild its network: the top-level fields whose saved value differs from ``config``'s."""
+    from navsim_lite.registry import config_to_dict
+
+    if not isinstance(saved, Mapping):
+        return ""
+    current = config_to_dict(config)
+    options = [
+        f"--set {key}={str(value).lower() if isinstance(value, bool) else value}"
+        for key, value in saved.items()
+        if key in current and current[key] != value and not isinstance(value, (Mapping, list))
+    ]
+    return f" (it was trained with {' '.join(options)})" if options else ""
 
 
 def _merge(parts) -> dict[str, np.ndarray]:

@@ -33,6 +33,7 @@ from navsim_lite.agents.diffe2e.schedule import (
     draw_training_noise,
     sampling_steps,
 )
+from navsim_lite.agents.perception.attention import DecoderLayer, TransformerDecoder
 from navsim_lite.agents.perception.decoder import Perception
 
 POSE_DIM = 3  # x, y, heading
@@ -137,10 +138,11 @@ class HybridDecoder(nn.Module):
         self.waypoint_queries = None if self.diffusion else _learned(1, num_poses, d_model)
         self.explicit_queries = _learned(1, num_explicit, d_model) if self.explicit else None  # paper's q_0
         self.position = _learned(1, num_poses + num_explicit, d_model)  # paper's E^Z_pos
-        layer = nn.TransformerDecoderLayer(
-            d_model, config.decoder_heads, config.decoder_ffn, dropout=0.0, batch_first=True, norm_first=True
+        self.layers = TransformerDecoder(
+            lambda: DecoderLayer(d_model, config.decoder_heads, config.decoder_ffn, norm_first=True),
+            config.decoder_layers,
+            norm=nn.LayerNorm(d_model),
         )
-        self.layers = nn.TransformerDecoder(layer, config.decoder_layers, norm=nn.LayerNorm(d_model))
         self.readout = GRUReadout(d_model) if config.gru_readout else LinearReadout(d_model)
         if self.explicit:
             self.speed_class_head = nn.Linear(d_model, NUM_SPEED_CLASSES)

@@ -37,6 +37,7 @@ from navsim_lite.agents.diffusiondrive.schedule import (
     diffusiondrive_schedule,
     inference_timesteps,
 )
+from navsim_lite.agents.perception.attention import MultiHeadAttention
 from navsim_lite.agents.perception.decoder import Perception
 
 BEV_HALF_EXTENT_M = 32.0  # bev_topdown and the 8×8 BEV tokens cover ±32 m around the ego (the LiDAR square)
@@ -152,12 +153,8 @@ class CascadeLayer(nn.Module):
             if config.bev_grid_sampling
             else None
         )
-        self.agent_attention = nn.MultiheadAttention(
-            d_model, config.num_heads, config.dropout, batch_first=True
-        )
-        self.ego_attention = nn.MultiheadAttention(
-            d_model, config.num_heads, config.dropout, batch_first=True
-        )
+        self.agent_attention = MultiHeadAttention(d_model, config.num_heads, config.dropout)
+        self.ego_attention = MultiHeadAttention(d_model, config.num_heads, config.dropout)
         self.agent_norm, self.ego_norm, self.ffn_norm = (nn.LayerNorm(d_model) for _ in range(3))
         self.dropout = nn.Dropout(config.dropout)
         self.ffn = nn.Sequential(
@@ -186,8 +183,8 @@ class CascadeLayer(nn.Module):
         time: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         x = queries if self.bev_attention is None else self.bev_attention(queries, waypoints, bev_values)
-        x = self.agent_norm(x + self.dropout(self.agent_attention(x, agent_queries, agent_queries)[0]))
-        x = self.ego_norm(x + self.dropout(self.ego_attention(x, ego_query, ego_query)[0]))
+        x = self.agent_norm(x + self.dropout(self.agent_attention(x, agent_queries)))
+        x = self.ego_norm(x + self.dropout(self.ego_attention(x, ego_query)))
         x = self.ffn_norm(self.ffn(x))  # no residual around the FFN: the original's quirk, kept
         scale, shift = self.time_modulation(time).chunk(2, dim=-1)
         x = x * (1 + scale) + shift
@@ -260,11 +257,20 @@ class DiffusionDriveHead(nn.Module):
         ``bev_proj``). ``None`` per layer without BEV sampling."""
         if self.bev_projection is None:
             return [None] * len(self.layers)
-        topdown = perception["bev_topdown"]
-        grid_shape = perception["bev_map"].shape[-2:]
-        keys = perception["bev_tokens"].transpose(1, 2).unflatten(-1, grid_shape)
-        keys = F.interpolate(keys, size=topdown.shape[-2:], mode="bilinear", align_corners=False)
-        bev = self.bev_projection(torch.cat([keys, topdown], dim=1).permute(0, 2, 3, 1))  # channel-last
+        topdown = perception["bev_topdown"].permute(0, 2, 3, 1)  # channel-last (B, 32, 32, c)
+        keys = perception["bev_tokens"]  # (B, 64, d) on the 8×8 grid
+        linear, activation_and_norm = self.bev_projection[0], self.bev_projection[1:]
+        # Linear(upsample(keys) ⊕ topdown) = upsample(W_keys · keys) + W_topdown · topdown + b: bilinear
+        # upsampling is linear with weights summing to 1, so the keys are projected on their 64 cells
+        # first, not on the 1,024 pixels (the same function, a sixteenth of the keys' arithmetic)
+        d_model = keys.shape[-1]
+        projected_keys = F.linear(keys, linear.weight[:, :d_model]).transpose(1, 2)
+        projected_keys = projected_keys.unflatten(-1, perception["bev_map"].shape[-2:])
+        projected_keys = F.interpolate(
+            projected_keys, size=topdown.shape[1:3], mode="bilinear", align_corners=False
+        )
+        bev = projected_keys.permute(0, 2, 3, 1) + F.linear(topdown, linear.weight[:, d_model:], linear.bias)
+        bev = activation_and_norm(bev)
         return [layer.bev_attention.values(bev) for layer in self.layers]
 
     def decode(

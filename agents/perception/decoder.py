@@ -2,8 +2,8 @@
 learned agent shares.
 
 Keys are the 64 BEV tokens of the fused 8×8 LiDAR-branch map and one status token, plus learned positions;
-queries are 1 ego query and 30 agent queries; 3 post-norm `nn.TransformerDecoder` layers (PyTorch's
-default, as TransFuser). The agent head turns each agent query into a box and an existence logit; the ego
+queries are 1 ego query and 30 agent queries; 3 post-norm transformer decoder layers (PyTorch's
+default, as TransFuser; `attention.py`'s lean equivalent). The agent head turns each agent query into a box and an existence logit; the ego
 query is left to the planning head of each agent.
 """
 
@@ -15,6 +15,7 @@ from collections.abc import Mapping
 import torch
 from torch import nn
 
+from navsim_lite.agents.perception.attention import DecoderLayer, TransformerDecoder
 from navsim_lite.agents.perception.config import PerceptionConfig
 from navsim_lite.agents.perception.trunk import TinyFuser
 
@@ -65,10 +66,10 @@ class Perception(nn.Module):
         self.bev_position = nn.Parameter(torch.randn(1, bev_cells, d_model))
         self.status_position = nn.Parameter(torch.randn(1, 1, d_model))
         self.queries = nn.Parameter(torch.randn(1, 1 + config.num_agents, d_model))
-        layer = nn.TransformerDecoderLayer(
-            d_model, config.decoder_heads, config.decoder_ffn, dropout=0.0, batch_first=True
+        self.decoder = TransformerDecoder(
+            lambda: DecoderLayer(d_model, config.decoder_heads, config.decoder_ffn, norm_first=False),
+            config.decoder_layers,
         )
-        self.decoder = nn.TransformerDecoder(layer, config.decoder_layers)
         self.agent_head = AgentHead(config)
         self.image_projection = nn.Linear(final_width, d_model) if config.image_tokens else None
 

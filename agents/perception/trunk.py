@@ -19,6 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from navsim_lite.agents.perception.attention import MultiHeadAttention
 from navsim_lite.agents.perception.config import PerceptionConfig
 
 CAMERA_SCALE = 1.0 / 255.0  # the camera feature is uint8-valued; TransFuser feeds [0, 1] (no mean/std)
@@ -70,7 +71,7 @@ class PreNormBlock(nn.Module):
     def __init__(self, width: int, heads: int, mlp_ratio: int, dropout: float):
         super().__init__()
         self.attention_norm = nn.LayerNorm(width)
-        self.attention = nn.MultiheadAttention(width, heads, dropout=dropout, batch_first=True)
+        self.attention = MultiHeadAttention(width, heads, dropout)
         self.attention_dropout = nn.Dropout(dropout)
         self.mlp_norm = nn.LayerNorm(width)
         self.mlp = nn.Sequential(
@@ -82,8 +83,7 @@ class PreNormBlock(nn.Module):
 
     def forward(self, tokens: torch.Tensor) -> torch.Tensor:
         normed = self.attention_norm(tokens)
-        attended, _ = self.attention(normed, normed, normed, need_weights=False)
-        tokens = tokens + self.attention_dropout(attended)
+        tokens = tokens + self.attention_dropout(self.attention(normed))
         return tokens + self.mlp(self.mlp_norm(tokens))
 
 

@@ -239,6 +239,14 @@ def test_checkpoint_round_trip_restores_anchors_and_ranges(tmp_path):
     )
 
 
+def test_a_checkpoint_of_another_configuration_is_refused_with_the_options_that_fit_it(tmp_path):
+    agent = fitted_agent(num_anchors=10, bev_grid_sampling=False)
+    path = tmp_path / "checkpoint.pt"
+    torch.save(agent.checkpoint_payload(), path)
+    with pytest.raises(InputError, match="trained with --set num_anchors=10 --set bev_grid_sampling=false"):
+        DiffusionDriveAgent(tiny_config()).initialize(path)
+    DiffusionDriveAgent(tiny_config(num_anchors=10, bev_grid_sampling=False)).initialize(path)
+
 def test_compute_trajectory_on_a_generated_log_returns_20_scored_modes():
     from navsim_lite.sensors import register_log
     from tests.evaluation.helpers import straight_log
