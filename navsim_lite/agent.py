@@ -17,6 +17,7 @@ never pay for it.
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,26 +63,37 @@ class Trajectory:
     mode_scores: np.ndarray | None = None
 
     def __post_init__(self):
-        poses = np.asarray(self.poses, dtype=np.float64)
-        if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) == 0:
-            raise InputError(f"Trajectory.poses has shape {poses.shape}, expected (N, 3) with N >= 1")
-        if not np.isfinite(poses).all():
-            raise InputError("Trajectory.poses contains NaN or inf")
-        if not self.interval_s > 0:
-            raise InputError(f"Trajectory.interval_s is {self.interval_s}, expected > 0")
-        object.__setattr__(self, "poses", poses)
+        object.__setattr__(self, "poses", np.asarray(self.poses, dtype=np.float64))
         if (self.modes is None) != (self.mode_scores is None):
             raise InputError("Trajectory.modes and Trajectory.mode_scores go together")
         if self.modes is not None:
-            modes = np.asarray(self.modes, dtype=np.float64)
-            scores = np.asarray(self.mode_scores, dtype=np.float64).reshape(-1)
+            object.__setattr__(self, "modes", np.asarray(self.modes, dtype=np.float64))
+            object.__setattr__(
+                self, "mode_scores", np.asarray(self.mode_scores, dtype=np.float64).reshape(-1)
+            )
+        self.validate()
+
+    def validate(self) -> Trajectory:
+        """Check shapes and values; raises `InputError`. The arrays stay writable, so the runner checks a
+        plan again when it receives it: an agent may have written into it after building it."""
+        poses = self.poses
+        if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) == 0:
+            raise InputError(f"Trajectory.poses has shape {poses.shape}, expected (N, 3) with N >= 1")
+        if not np.isfinite(poses).all():
+            row = int(np.flatnonzero(~np.isfinite(poses).all(axis=1))[0])
+            raise InputError(f"Trajectory.poses[{row}] is {poses[row].tolist()}: NaN or inf")
+        if not 0 < float(self.interval_s) < math.inf:
+            raise InputError(f"Trajectory.interval_s is {self.interval_s!r}, expected a finite number > 0")
+        if self.modes is not None:
+            modes, scores = self.modes, self.mode_scores
             if modes.ndim != 3 or modes.shape[1:] != poses.shape or len(scores) != len(modes):
                 raise InputError(
                     f"Trajectory.modes has shape {modes.shape} and mode_scores {scores.shape}, "
                     f"expected (K, {len(poses)}, 3) and (K,)"
                 )
-            object.__setattr__(self, "modes", modes)
-            object.__setattr__(self, "mode_scores", scores)
+            if not (np.isfinite(modes).all() and np.isfinite(scores).all()):
+                raise InputError("Trajectory.modes or Trajectory.mode_scores contains NaN or inf")
+        return self
 
     @property
     def num_modes(self) -> int:
@@ -292,7 +304,9 @@ class Agent:
             self.model.load_state_dict(payload["state_dict"])
         except RuntimeError as error:
             hint = _configuration_hint(payload.get("config"), self.config)
-            raise InputError(f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}") from None
+            raise InputError(
+                f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}"
+            ) from None
 
 
 def _configuration_hint(saved: Any, config: AgentConfig) -> str:

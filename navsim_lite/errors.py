@@ -22,3 +22,12 @@ class SceneLogError(NavsimLiteError):
 
 class InputError(NavsimLiteError):
     """Bad user input other than a scene log: a plan, a case file, a command-line value."""
+
+
+class Interrupted(NavsimLiteError):
+    """The user stopped a long run (Ctrl-C); the message says what was saved. ``out_dir`` is the run
+    folder that ``--resume`` continues, where there is one."""
+
+    def __init__(self, message: str, out_dir=None):
+        self.out_dir = out_dir
+        super().__init__(message)

@@ -15,3 +15,13 @@ scenes_app = typer.Typer(help="Generate, import, inspect and render scene logs."
 cache_app = typer.Typer(help="Build and inspect the metric cache.", no_args_is_help=True)
 app.add_typer(scenes_app, name="scenes")
 app.add_typer(cache_app, name="cache")
+
+
+@app.callback()
+def _global_options(
+    debug: bool = typer.Option(
+        False, "--debug", help="show the traceback of an unexpected error (allowed anywhere on the line)"
+    ),
+) -> None:
+    """NAVSIM-style scoring of end-to-end driving agents: scenes, scorer, agents, leaderboards."""
+    # `navsim_lite.cli.main` takes --debug off the command line wherever it stands; declared here for --help.

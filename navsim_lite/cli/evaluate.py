@@ -62,9 +62,16 @@ def eval_command(
         help="read a learned agent's features from this feature cache (navsim-lite features build) "
         "instead of rendering the sensors; the scores are the same",
     ),
+    token_timeout: float = typer.Option(
+        None,
+        "--token-timeout",
+        help="seconds a chunk may take per token (default 60); past that its worker is stopped and the "
+        "chunk's tokens are failed",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ) -> None:
     """Score an agent on every token of a scene folder: writes scores.csv and summary.json."""
+    from navsim_lite.errors import InputError
     from navsim_lite.evaluation import EvaluationConfig, evaluate
     from navsim_lite.evaluation.scoring import default_scorer_factory
     from navsim_lite.evaluation.sources import SceneDirSource
@@ -90,6 +97,8 @@ def eval_command(
         chunk_size=chunk_size,
         progress=progress,
         limit=limit,
+        **({} if token_timeout is None else {"token_timeout_s": token_timeout}),
+        isolate=True,  # the agent is foreign code: its crash or hang costs its chunk, not the run
     )
     summary = evaluate(config)
     metrics = summary["metrics"]
@@ -98,6 +107,8 @@ def eval_command(
         f"{summary['agent']}: PDMS {'n/a' if pdms is None else f'{pdms:.4f}'} over "
         f"{summary['num_scenes'] - summary['num_failed']}/{summary['num_scenes']} valid tokens -> {out_dir}"
     )
+    if summary["num_failed"] == summary["num_scenes"]:
+        raise InputError(f"every token failed; the reasons are in {out_dir / 'scores.csv'}'s error column")
 
 
 @app.command("train")

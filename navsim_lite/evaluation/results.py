@@ -242,5 +242,30 @@ def read_json(path: Path) -> Any:
         return json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except json.JSONDecodeError as error:
-        raise InputError(f"{path}: not valid JSON ({error})") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot be read ({error.strerror or error})") from None
+    # ValueError: also integers of more than 4300 digits; RecursionError: nesting too deep
+    except (ValueError, UnicodeDecodeError, RecursionError) as error:
+        raise InputError(f"{path}: not valid JSON ({type(error).__name__}: {error})") from None
+
+
+def read_json_object(path: Path, required: Mapping[str, type | tuple[type, ...]] = {}) -> dict[str, Any]:
+    """`read_json` of a file that must hold an object with ``required`` keys of the given types."""
+    payload = read_json(path)
+    if not isinstance(payload, dict):
+        raise InputError(f"{path}: holds a JSON {type(payload).__name__}, expected an object")
+    for key, kind in required.items():
+        if not isinstance(payload.get(key), kind):
+            raise InputError(
+                f"{path}: field {key!r} is {_short_repr(payload.get(key))}, expected {_type_names(kind)}"
+            )
+    return payload
+
+
+def _short_repr(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) < 60 else text[:57] + "..."
+
+
+def _type_names(kind: type | tuple[type, ...]) -> str:
+    return " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))

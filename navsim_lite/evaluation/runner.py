@@ -6,11 +6,16 @@ is a hash of (run seed, token) and each chunk's batch is the same whatever worke
 bit-identical for 1 or N workers, local or on Ray, interrupted and resumed or not.
 
 A failure of the agent or the scorer on one token makes that token's row invalid (with the message); the
-run goes on.
+run goes on. So does a chunk whose worker dies or that overruns its deadline (``token_timeout_s`` per
+token): its tokens are failed with the reason (`navsim_lite.evaluation.pool`). Ctrl-C stops the run with
+`Interrupted`, the finished chunks saved for ``resume``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -21,8 +26,8 @@ from typing import Any, Literal, Protocol
 import numpy as np
 
 from navsim_lite.agent import Agent, Trajectory, token_seed
-from navsim_lite.errors import InputError
-from navsim_lite.evaluation import plan_metrics, results
+from navsim_lite.errors import InputError, Interrupted
+from navsim_lite.evaluation import plan_metrics, pool, results
 from navsim_lite.evaluation.sources import SceneSource
 from navsim_lite.registry import AgentSpec, config_to_dict
 from navsim_lite.scene import Scene
@@ -41,6 +46,10 @@ class Scorer(Protocol):
 
 
 ScorerFactory = Callable[[], Scorer]  # picklable: each worker builds its own scorer
+DEFAULT_TOKEN_TIMEOUT_S = 60.0
+# What an agent's code may raise and still cost only its token: SystemExit and KeyboardInterrupt too (a
+# plugin calling sys.exit), as Ctrl-C reaches the runner as `_StopRequested` instead.
+AGENT_ERRORS = (Exception, SystemExit, KeyboardInterrupt)
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,10 @@ class EvaluationConfig:
     chunk_size: int = 16
     progress: bool = True
     limit: int | None = None  # evaluate only the first N tokens (smoke runs)
+    token_timeout_s: float = DEFAULT_TOKEN_TIMEOUT_S  # a chunk may take this long per token
+    # Run the agent in a worker process even with one worker, so that a crash of the agent's process costs
+    # only its chunk (the CLI does); more than one worker are always processes.
+    isolate: bool = False
 
 
 @dataclass(frozen=True)
@@ -123,7 +136,7 @@ class ChunkWorker:
                 )
             rows[token] = row
         scoring_s = time.perf_counter() - started
-        scorer = {"profile": str(self.scorer.profile), "version": str(self.scorer.version)}
+        scorer = _scorer_identity(self.scorer)
         return ChunkResult(job.index, [rows[t] for t in job.tokens], agent_s, scoring_s, scorer, plans_out)
 
     def _mode_scores(self, scene: Scene, plan: Trajectory) -> np.ndarray:
@@ -142,7 +155,7 @@ class ChunkWorker:
         seeds = [token_seed(seed, t) for t in tokens]
         try:
             return self._checked(self.agent.compute_trajectory(inputs, scenes, seeds), len(tokens))
-        except Exception:
+        except AGENT_ERRORS:
             if len(tokens) == 1:
                 return [_describe_current()]
         plans: list[Trajectory | str] = []
@@ -152,7 +165,7 @@ class ChunkWorker:
                     [inputs[i]], None if scenes is None else [scenes[i]], [seeds[i]]
                 )
                 plans.extend(self._checked(one, 1))
-            except Exception:
+            except AGENT_ERRORS:
                 plans.append(_describe_current())
         return plans
 
@@ -163,6 +176,7 @@ class ChunkWorker:
         for plan in plans:
             if not isinstance(plan, Trajectory):
                 raise TypeError(f"compute_trajectory returned a {type(plan).__name__}, expected Trajectory")
+            plan.validate()  # again: the agent may have written into the arrays after building the plan
         return plans
 
 
@@ -180,19 +194,24 @@ def _describe_current() -> str:
     return _describe(error) + where
 
 
-_WORKER: ChunkWorker | None = None
+@dataclass(frozen=True)
+class _BuildChunkWorker:
+    """Picklable: builds a worker process's `ChunkWorker`, one numeric thread per process."""
+
+    agent: AgentSpec
+    source: Any
+    scorer_factory: Any
+
+    def __call__(self) -> ChunkWorker:
+        _limit_threads(1)
+        worker = ChunkWorker(self.agent, self.source, self.scorer_factory)
+        _limit_threads(1)  # again: building the agent may have imported torch
+        return worker
 
 
-def _init_process_worker(agent: AgentSpec, source: SceneSource, scorer_factory: ScorerFactory, threads: int):
-    global _WORKER
-    _limit_threads(threads)
-    _WORKER = ChunkWorker(agent, source, scorer_factory)
-    _limit_threads(threads)  # again: building the agent may have imported torch
-
-
-def _run_in_process_worker(job: ChunkJob) -> ChunkResult:
-    assert _WORKER is not None
-    return _WORKER.run(job)
+def failed_chunk(job: ChunkJob, reason: str) -> ChunkResult:
+    """A chunk whose worker died or timed out: every token failed with ``reason``."""
+    return ChunkResult(job.index, [results.invalid_row(t, reason) for t in job.tokens], 0.0, 0.0)
 
 
 def _limit_threads(threads: int) -> None:
@@ -212,27 +231,45 @@ def _run_local(
 ) -> Iterator[ChunkResult]:
     if not jobs:
         return
-    if config.workers <= 1:
+    if config.workers <= 1 and not config.isolate:
         for job in jobs:
-            yield worker.run(job)
+            yield _run_with_deadline(worker, job, config.token_timeout_s)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    # spawn, not fork: torch and BLAS thread pools do not survive a fork reliably
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        max_workers=config.workers,
-        mp_context=context,
-        initializer=_init_process_worker,
-        initargs=(config.agent, config.source, config.scorer_factory, 1),
+    workers = pool.WorkerPool(
+        max(config.workers, 1),
+        _BuildChunkWorker(config.agent, config.source, config.scorer_factory),
+        config.token_timeout_s,
+        failed_chunk,
     )
+    yield from workers.run(jobs)
+
+
+class _ChunkTimedOut(BaseException):
+    """Raised by SIGALRM inside an in-process chunk; a BaseException, so agent code does not catch it."""
+
+
+def _run_with_deadline(worker: ChunkWorker, job: ChunkJob, token_timeout_s: float) -> ChunkResult:
+    """Run a chunk in this process; past its deadline (SIGALRM, where this is the main thread) its tokens
+    are failed, as a worker process's would be."""
+    if not (hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()):
+        return worker.run(job)
+
+    running = True
+
+    def alarm(signum, frame):
+        if running:  # a signal delivered just after the chunk finished is ignored
+            raise _ChunkTimedOut
+
+    previous = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, pool.chunk_deadline_s(token_timeout_s, len(job.tokens)))
     try:
-        futures = [pool.submit(_run_in_process_worker, job) for job in jobs]
-        for future in as_completed(futures):
-            yield future.result()
-    finally:  # interrupted: drop the queued chunks instead of finishing them
-        pool.shutdown(wait=True, cancel_futures=True)
+        return worker.run(job)
+    except _ChunkTimedOut:
+        return failed_chunk(job, pool.timed_out_reason(token_timeout_s, len(job.tokens)))
+    finally:
+        running = False
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def _run_ray(
@@ -240,10 +277,10 @@ def _run_ray(
 ) -> Iterator[ChunkResult]:
     """The same chunks on Ray actors (one per worker, each initialising the agent once). Connects to the
     cluster Ray finds (``RAY_ADDRESS`` or one already initialised in this process), else starts a local
-    one."""
+    one. An actor that dies or overruns its chunk's deadline is replaced and its chunk failed, as with
+    local workers."""
     try:
         import ray
-        from ray.util import ActorPool
     except ImportError:
         raise InputError("--backend ray: ray is not installed (pip install 'navsim-lite[ray]')") from None
     if not jobs:
@@ -251,16 +288,39 @@ def _run_ray(
     started_here = not ray.is_initialized()
     if started_here:
         ray.init(num_cpus=None if _ray_address_set() else max(config.workers, 1), log_to_driver=False)
-    actor_class = ray.remote(num_cpus=1)(_RayChunkWorker)
-    actors = [
-        actor_class.remote(config.agent, config.source, config.scorer_factory)
-        for _ in range(max(config.workers, 1))
-    ]
+    actor_class = ray.remote(num_cpus=1, max_restarts=0)(_RayChunkWorker)
+
+    def start_actor():
+        return actor_class.remote(config.agent, config.source, config.scorer_factory)
+
+    pending = list(reversed(jobs))
+    running: dict[Any, tuple[Any, ChunkJob, float]] = {}  # result ref -> (actor, job, deadline)
+    idle = [start_actor() for _ in range(min(max(config.workers, 1), len(jobs)))]
     try:
-        pool = ActorPool(actors)
-        yield from pool.map_unordered(lambda actor, job: actor.run.remote(job), list(jobs))
+        while pending or running:
+            while idle and pending:
+                actor, job = idle.pop(), pending.pop()
+                deadline = time.monotonic() + pool.chunk_deadline_s(config.token_timeout_s, len(job.tokens))
+                running[actor.run.remote(job)] = (actor, job, deadline)
+            wait_s = max(0.0, min(d for _, _, d in running.values()) - time.monotonic())
+            finished, _ = ray.wait(list(running), num_returns=1, timeout=wait_s)
+            for ref in finished:
+                actor, job, _ = running.pop(ref)
+                try:
+                    yield ray.get(ref)
+                    idle.append(actor)
+                except ray.exceptions.RayActorError as error:
+                    yield failed_chunk(job, f"worker died: {type(error).__name__}")
+                    idle.append(start_actor())
+            now = time.monotonic()
+            for ref, (actor, job, deadline) in list(running.items()):
+                if now >= deadline:
+                    del running[ref]
+                    ray.kill(actor)
+                    yield failed_chunk(job, pool.timed_out_reason(config.token_timeout_s, len(job.tokens)))
+                    idle.append(start_actor())
     finally:
-        for actor in actors:
+        for actor in [*idle, *(actor for actor, _, _ in running.values())]:
             ray.kill(actor)
         if started_here:
             ray.shutdown()
@@ -286,18 +346,27 @@ BACKENDS = {"local": _run_local, "ray": _run_ray}
 
 
 # --- the run -------------------------------------------------------------------------------------------
-def _manifest(config: EvaluationConfig, tokens: Sequence[str]) -> dict[str, Any]:
-    """What a resumed run must share with the run it continues."""
+def _manifest(config: EvaluationConfig, tokens: Sequence[str], scorer: Scorer) -> dict[str, Any]:
+    """What a resumed run must share with the run it continues: everything that changes a score. The
+    metric cache's entries are keyed by scene content, scorer version and profile, so with the scene
+    source and the scorer's profile and version the manifest pins the cache key too."""
     return {
         "agent": config.agent.agent,
         "overrides": [list(kv) for kv in config.agent.overrides],
-        "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
+        "checkpoint": None
+        if config.agent.checkpoint is None
+        else str(Path(config.agent.checkpoint).resolve()),
         "checkpoint_sha256": _checkpoint_sha256(config.agent.checkpoint),
         "source": config.source.describe(),
+        "scorer": _scorer_identity(scorer),
         "seed": config.seed,
         "chunk_size": config.chunk_size,
         "tokens": list(tokens),
     }
+
+
+def _scorer_identity(scorer: Scorer) -> dict[str, str]:
+    return {"profile": str(scorer.profile), "version": str(scorer.version)}
 
 
 def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
@@ -318,20 +387,43 @@ def _part_path(out_dir: Path, index: int) -> Path:
     return out_dir / results.PARTS_DIR / f"chunk-{index:06d}.json"
 
 
-def _load_done(out_dir: Path, num_chunks: int) -> dict[int, ChunkResult]:
+_PART_FIELDS = {
+    "rows": list,
+    "agent_s": (int, float),
+    "scoring_s": (int, float),
+    "scorer": dict,
+    "plans": dict,
+}
+
+
+def _load_done(
+    out_dir: Path, chunks: Sequence[tuple[str, ...]], scorer: dict[str, str]
+) -> dict[int, ChunkResult]:
+    """The finished chunks' part files, each checked against the run: its rows are the chunk's tokens in
+    order, and it was scored by this scorer (a chunk whose worker died or timed out has none)."""
     done = {}
-    for index in range(num_chunks):
+    for index, tokens in enumerate(chunks):
         path = _part_path(out_dir, index)
-        if path.is_file():
-            payload = results.read_json(path)
-            done[index] = ChunkResult(
-                index,
-                payload["rows"],
-                payload["agent_s"],
-                payload["scoring_s"],
-                payload["scorer"],
-                payload["plans"],
+        if not path.is_file():
+            continue
+        payload = results.read_json_object(path, _PART_FIELDS)
+        rows = payload["rows"]
+        found = [row.get("token") if isinstance(row, dict) else row for row in rows]
+        if found != list(tokens):
+            raise InputError(
+                f"--resume: {path}: holds rows for {_short(found)}, expected the chunk's tokens "
+                f"{_short(list(tokens))}; remove the file to score the chunk again"
             )
+        if payload["scorer"] and payload["scorer"] != scorer:
+            raise InputError(
+                f"--resume: {path}: was scored by {payload['scorer']}, this run's scorer is {scorer}"
+            )
+        unknown = sorted(set(payload["plans"]) - set(tokens))
+        if unknown:
+            raise InputError(f"--resume: {path}: holds plans of tokens outside its chunk ({unknown[0]!r})")
+        done[index] = ChunkResult(
+            index, rows, payload["agent_s"], payload["scoring_s"], payload["scorer"], payload["plans"]
+        )
     return done
 
 
@@ -343,7 +435,7 @@ def _prepare_run_dir(config: EvaluationConfig, manifest: dict[str, Any]) -> None
             raise InputError(
                 f"--out {out}: already holds a run; pass --resume to continue it or choose another folder"
             )
-        previous = results.read_json(manifest_path)
+        previous = results.read_json_object(manifest_path)
         for key, value in manifest.items():
             if previous.get(key) != value:
                 raise InputError(
@@ -354,6 +446,41 @@ def _prepare_run_dir(config: EvaluationConfig, manifest: dict[str, Any]) -> None
     if out.exists() and any(out.iterdir()) and not config.resume:
         raise InputError(f"--out {out}: folder is not empty; choose another folder")
     results.atomic_write_json(manifest_path, manifest)
+
+
+def _write_part(out: Path, result: ChunkResult) -> None:
+    results.atomic_write_json(
+        _part_path(out, result.index),
+        {
+            "rows": result.rows,
+            "agent_s": result.agent_s,
+            "scoring_s": result.scoring_s,
+            "scorer": result.scorer,
+            "plans": result.plans,
+        },
+    )
+
+
+class _StopRequested(BaseException):
+    """Ctrl-C during a run. Not a KeyboardInterrupt: an agent's own KeyboardInterrupt fails its token only,
+    this one ends the run."""
+
+
+@contextlib.contextmanager
+def _stop_on_ctrl_c():
+    """While the run goes, SIGINT raises `_StopRequested` (where this is the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise _StopRequested
+
+    previous = signal.signal(signal.SIGINT, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _short(value: Any) -> str:
@@ -369,6 +496,8 @@ def evaluate(
         raise InputError(f"--backend {config.backend!r}: expected one of {', '.join(BACKENDS)}")
     if config.chunk_size < 1:
         raise InputError(f"chunk_size is {config.chunk_size}, expected >= 1")
+    if not 0 < config.token_timeout_s < float("inf"):
+        raise InputError(f"--token-timeout {config.token_timeout_s}: expected a finite number of seconds > 0")
     started = time.perf_counter()
     agent_class = config.agent.agent_class()
     agent_config = config.agent.config()  # fails fast on a bad --set before any worker starts
@@ -380,11 +509,11 @@ def evaluate(
     out = Path(config.out_dir)
     # built here first, also for N workers: a bad checkpoint or config fails before the run folder exists
     local_worker = ChunkWorker(config.agent, config.source, config.scorer_factory)
-    manifest = _manifest(config, tokens)
+    manifest = _manifest(config, tokens, local_worker.scorer)
     _prepare_run_dir(config, manifest)
 
     chunks = [tuple(tokens[i : i + config.chunk_size]) for i in range(0, len(tokens), config.chunk_size)]
-    done = _load_done(out, len(chunks))
+    done = _load_done(out, chunks, manifest["scorer"])
     jobs = [
         ChunkJob(i, chunk, config.agent, config.source, config.scorer_factory, config.seed)
         for i, chunk in enumerate(chunks)
@@ -392,24 +521,21 @@ def evaluate(
     ]
     resumed = len(done)
     progress = _Progress(len(tokens), config.progress, agent_class.name or config.agent.agent)
-    with progress:
-        for result in done.values():
-            progress.advance(result.rows)
-        for result in BACKENDS[config.backend](jobs, config, local_worker):
-            results.atomic_write_json(
-                _part_path(out, result.index),
-                {
-                    "rows": result.rows,
-                    "agent_s": result.agent_s,
-                    "scoring_s": result.scoring_s,
-                    "scorer": result.scorer,
-                    "plans": result.plans,
-                },
-            )
-            done[result.index] = result
-            progress.advance(result.rows)
-            if on_chunk is not None:
-                on_chunk(result)
+    try:
+        with progress, _stop_on_ctrl_c():
+            for result in done.values():
+                progress.advance(result.rows)
+            for result in BACKENDS[config.backend](jobs, config, local_worker):
+                _write_part(out, result)
+                done[result.index] = result
+                progress.advance(result.rows)
+                if on_chunk is not None:
+                    on_chunk(result)
+    except (_StopRequested, KeyboardInterrupt):
+        scored = sum(len(result.rows) for result in done.values())
+        raise Interrupted(
+            f"{scored} of {len(tokens)} tokens scored and saved in {out}", out_dir=out
+        ) from None
 
     rows = [row for index in range(len(chunks)) for row in done[index].rows]
     results.atomic_write_text(out / results.SCORES_FILE, results.scores_csv(rows))

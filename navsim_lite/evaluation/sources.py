@@ -90,7 +90,7 @@ class SceneDirSource:
 
     def describe(self) -> dict[str, Any]:
         return {
-            "scenes": str(self.scene_dir),
+            "scenes": str(self.scene_dir.resolve()),  # resolved: a resume may name the folder another way
             "split": self.resolved_split(),
             "default_scenes": self.root is None,
         }

@@ -167,3 +167,42 @@ def write_scene_dir(root: Path, splits: tuple[str, str, str] = ("test", "test", 
         scene_set.set_split(split, split_tokens)
     scene_set.write_index()
     return root
+
+
+@dataclass
+class HostileConfig(NoisyConfig):
+    misbehave_on: str = ""  # tokens containing this get `action`:
+    # exit (os._exit(3)), segfault, hang (sleeps an hour), system_exit, keyboard_interrupt, or nan_after
+    # (writes NaN into a plan it has built)
+    action: str = "exit"
+
+
+class HostileAgent(NoisyAgent):
+    """`NoisyAgent` that misbehaves the way foreign plugin code can, on the tokens its config names."""
+
+    name = "hostile"
+    config_class = HostileConfig
+
+    def compute_trajectory(self, agent_inputs, scenes=None, seeds=None):
+        import ctypes
+        import os
+        import time
+
+        plans = super().compute_trajectory(agent_inputs, scenes, seeds)
+        for agent_input, plan in zip(agent_inputs, plans, strict=True):
+            if not (self.config.misbehave_on and self.config.misbehave_on in agent_input.token):
+                continue
+            action = self.config.action
+            if action == "exit":
+                os._exit(3)
+            if action == "segfault":
+                ctypes.string_at(0)
+            if action == "hang":
+                time.sleep(3600)
+            if action == "system_exit":
+                raise SystemExit(4)
+            if action == "keyboard_interrupt":
+                raise KeyboardInterrupt
+            if action == "nan_after":
+                plan.poses[2, 1] = float("nan")
+        return plans

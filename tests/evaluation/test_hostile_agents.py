@@ -1,0 +1,73 @@
+"""Agents that kill, hang or corrupt their worker: the run finishes, the chunk's tokens are failed with the
+reason, and the scores are the same for any worker count (issue 18 items 2, 4, 5)."""
+
+from __future__ import annotations
+
+import pytest
+
+from navsim_lite.evaluation import EvaluationConfig, evaluate
+from navsim_lite.evaluation.results import read_scores_csv
+from navsim_lite.evaluation.sources import LogsSource
+from navsim_lite.registry import AgentSpec
+from tests.evaluation.helpers import fake_scorer_factory, make_logs
+
+HOSTILE = "tests.evaluation.helpers:HostileAgent"
+BAD_TOKEN = "log-2.0025"  # in chunk 4 of 7 (chunk_size 4)
+
+
+def _run(tmp_path, name, action, **kwargs):
+    overrides = (("misbehave_on", BAD_TOKEN), ("action", action))
+    config = EvaluationConfig(
+        agent=AgentSpec(HOSTILE, overrides),
+        source=LogsSource(make_logs()),
+        scorer_factory=fake_scorer_factory,
+        out_dir=tmp_path / name,
+        seed=3,
+        chunk_size=4,
+        progress=False,
+        **kwargs,
+    )
+    summary = evaluate(config)
+    return summary, {row["token"]: row for row in read_scores_csv(tmp_path / name / "scores.csv")}
+
+
+def _chunk_of_bad_token(rows):
+    tokens = sorted(rows)
+    start = tokens.index(BAD_TOKEN) // 4 * 4
+    return tokens[start : start + 4]
+
+
+@pytest.mark.parametrize(
+    ("action", "reason"), [("exit", "worker died: exit code 3"), ("segfault", "worker died: exit code -11")]
+)
+def test_a_dying_worker_costs_its_chunk_and_is_replaced(tmp_path, action, reason):
+    summary, rows = _run(tmp_path, "two", action, workers=2)
+    chunk = _chunk_of_bad_token(rows)
+    assert len(chunk) == 4 and all(rows[t]["error"] == reason for t in chunk)
+    assert summary["num_scenes"] == 28 and summary["num_failed"] == 4 + 1  # + the fake scorer's own failure
+    _, alone = _run(tmp_path, "one", action, workers=1, isolate=True)
+    assert alone == rows  # the same rows for one and two workers
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_hanging_chunk_times_out(tmp_path, workers):
+    summary, rows = _run(tmp_path, "run", "hang", workers=workers, token_timeout_s=0.5)
+    chunk = _chunk_of_bad_token(rows)
+    assert all(rows[t]["error"].startswith("timed out after 2 s (--token-timeout 0.5 s x 4") for t in chunk)
+    assert summary["num_failed"] == 4 + 1
+
+
+@pytest.mark.parametrize("action", ["system_exit", "keyboard_interrupt"])
+def test_an_agent_raising_system_exit_or_keyboard_interrupt_fails_its_token_only(tmp_path, action):
+    summary, rows = _run(tmp_path, "run", action)
+    assert summary["num_failed"] == 1 + 1
+    error = rows[BAD_TOKEN]["error"]
+    assert error.startswith(
+        "agent failed: SystemExit: 4" if action == "system_exit" else "agent failed: KeyboardInterrupt"
+    )
+
+
+def test_nan_written_into_a_built_plan_fails_its_token(tmp_path):
+    summary, rows = _run(tmp_path, "run", "nan_after")
+    assert summary["num_failed"] == 1 + 1
+    assert rows[BAD_TOKEN]["error"].startswith("agent failed: InputError: Trajectory.poses[2] is [")
