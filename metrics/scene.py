@@ -20,6 +20,7 @@ CASE_FORMAT = "navsim-v1.1-pdms-case/1"
 OBSERVATION_FRAMES = 51  # 10 Hz, 0..5 s (v1.1 cache)
 ANNOTATION_FRAMES = 11  # 2 Hz, 0..5 s
 _MAP_LAYERS = {layer.value for layer in MapLayer}
+MAX_TIMESTAMP_US = 2**62  # int64 microseconds, with room for the simulated horizon
 
 
 @dataclass(eq=False)
@@ -194,8 +195,15 @@ class _CaseReader:
         if "format" in case and case["format"] != CASE_FORMAT:
             self.fail("format", f"unsupported {case['format']!r}, expected {CASE_FORMAT!r}")
         timestamp = case.get("timestamp_us", 0)
-        if isinstance(timestamp, bool) or not isinstance(timestamp, int):
-            self.fail("timestamp_us", f"must be an integer number of microseconds, got {timestamp!r}")
+        if (
+            isinstance(timestamp, bool)
+            or not isinstance(timestamp, int)
+            or not 0 <= timestamp < MAX_TIMESTAMP_US
+        ):
+            self.fail(
+                "timestamp_us",
+                f"must be an integer number of microseconds in [0, 2**62), got {str(timestamp)[:40]!r}",
+            )
         ego = self.required("ego")
         if not isinstance(ego, dict):
             self.fail("ego", "must be an object")

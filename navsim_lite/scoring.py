@@ -778,6 +778,9 @@ def _proposal_block(result: ScoreResult, row: int, reference: np.ndarray) -> dic
     }  # fmt: skip
 
 
+MIN_INTERVAL_S, MAX_INTERVAL_S = 0.01, 10.0  # a plan's pose spacing: bounds keep its resampling small
+
+
 def score_case(case: dict, source: str = "<case>", profile="navsim-v1.1") -> dict:
     """Score one parity case (../shared/parity/README.md format) as NAVSIM's ``pdm_score`` does: the
     PDM-Closed trajectory and the agent plan as a batch of two. Returns the output record, with the key
@@ -794,8 +797,15 @@ def score_case(case: dict, source: str = "<case>", profile="navsim-v1.1") -> dic
     interval = agent.get("interval_length", 0.5)
     reference_interval = reference.get("interval_length", 0.1)
     for key, value in (("agent_trajectory", interval), ("pdm_closed_trajectory", reference_interval)):
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise InputError(f"{source}: {key}.interval_length: must be a positive number, got {value!r}")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not MIN_INTERVAL_S <= value <= MAX_INTERVAL_S
+        ):
+            raise InputError(
+                f"{source}: {key}.interval_length: must be a number of seconds in "
+                f"[{MIN_INTERVAL_S:g}, {MAX_INTERVAL_S:g}], got {value!r}"
+            )
     reference_poses = (
         np.asarray(reference["poses"], dtype=np.float64) if _numeric(reference["poses"]) else None
     )
@@ -827,6 +837,31 @@ def _numeric(value) -> bool:
     except (TypeError, ValueError):
         return False
     return True
+
+
+# What parity with the official .out.json means (tests/scoring/test_parity.py): (label, tolerance, the
+# `case_deltas` keys it bounds). Discrete sub-scores and flags must match exactly.
+_CONTINUOUS = ("ego_progress", "score")
+PARITY_TOLERANCES = (
+    (
+        "discrete sub-scores exact",
+        0.0,
+        tuple(
+            f"{block}{name}"
+            for block in ("", "pdm_closed_", "agent_")
+            for name in V1_COLUMNS
+            if name not in _CONTINUOUS
+        ),
+    ),
+    (
+        "EP, PDMS and raw progress <= 1e-9",
+        1e-9,
+        tuple(f"{block}{name}" for block in ("", "pdm_closed_", "agent_") for name in _CONTINUOUS)
+        + ("pdm_closed_progress_raw_m", "agent_progress_raw_m"),
+    ),
+    ("simulated states <= 1e-4 m", 1e-4, ("states",)),
+    ("flags (areas, comfort checks, event times) exact", 0.0, ("flag_mismatches",)),
+)
 
 
 def case_deltas(record: dict, oracle: dict) -> dict[str, float]:

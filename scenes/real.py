@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from navsim_lite.errors import InputError
+from navsim_lite.scenes.importers.convert import safe_log_name
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 REAL_SPLITS = {
@@ -80,6 +81,33 @@ def _write_json_atomic(path: Path, payload: dict) -> None:
         raise
 
 
+def _inside(out: Path, relative: str) -> Path:
+    """``out / relative``, checked to stay inside ``out`` before anything is written there (the log names
+    of importers are sanitised; this holds whatever a future importer names its logs)."""
+    path = out / relative
+    if not path.resolve().is_relative_to(out.resolve()):
+        raise InputError(f"--out {out}: log file {relative!r} would be written outside it; refusing")
+    return path
+
+
+def _check_split_name(split: str) -> None:
+    if not split or safe_log_name(split) != split:
+        raise InputError(f"--split {split!r}: use letters, digits, '-' and '_' only (it names a folder)")
+
+
+def _check_unique_log_names(records: Sequence[FileRecord]) -> None:
+    """Two source files whose logs share a name (two CommonRoad files with one benchmarkID, say) would
+    write one .mcap over the other."""
+    seen: dict[str, str] = {}
+    for record in records:
+        for name in record.logs:
+            if name in seen and seen[name] != record.file:
+                raise InputError(
+                    f"{record.file} and {seen[name]} both hold log {name!r}; import them into separate --out folders"
+                )
+            seen[name] = record.file
+
+
 def _record_path(out: Path, split: str, source: Path) -> Path:
     return out / RECORD_DIR / split / f"{source.name}.json"
 
@@ -113,7 +141,7 @@ def import_one(
         if not item.tokens and not keep_uncovered:  # no token of it survived: nothing to score
             continue
         relative = f"{split}/{item.log.name}.mcap"
-        writer(item.log, out / relative)
+        writer(item.log, _inside(out, relative))
         logs[item.log.name] = relative
         tokens += item.tokens
         if id(item.log.map) not in indices:  # the egos of one file share its map
@@ -156,6 +184,7 @@ def import_files(
     """Import ``files`` into the scene set at ``out`` as split ``split`` (resuming finished files)."""
     from navsim_lite.io import SceneSet
 
+    _check_split_name(split)
     files = sorted(Path(f) for f in files)
     for f in files:
         if not f.is_file():
@@ -189,6 +218,7 @@ def import_files(
             if on_file_done:
                 on_file_done(record)
     summary.files.sort(key=lambda r: r.file)
+    _check_unique_log_names(summary.files)
     _update_index(SceneSet, out, [summary])
     return summary
 

@@ -75,8 +75,13 @@ def score_cases_command(
         try:
             try:
                 case = json.loads(path.read_text())
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-                raise InputError(f"{path}: not a readable JSON case ({error})") from None
+            # ValueError: also integers of more than 4300 digits; RecursionError: nesting too deep
+            except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
+                raise InputError(
+                    f"{path}: not a readable JSON case ({type(error).__name__}: {error})"
+                ) from None
+            if not isinstance(case, dict):
+                raise InputError(f"{path}: holds a JSON {type(case).__name__}, expected a case object")
             record = score_case(case, str(path), profile)
         except NavsimLiteError as error:
             failures.append(str(error))
@@ -90,7 +95,8 @@ def score_cases_command(
                 continue
             deltas = case_deltas(record, json.loads(oracle_path.read_text()))
             for key, value in deltas.items():
-                worst[key] = max(worst.get(key, 0.0), value)
+                if value >= worst.get(key, (-1.0, ""))[0]:
+                    worst[key] = (value, record["case"])
             agent = record["agent"]
             table.add_row(
                 record["case"],
@@ -110,10 +116,32 @@ def score_cases_command(
             stream.write(text)
         os.replace(temp, out)
         console.print(f"wrote {len(lines)} line(s) to {out}")
+    mismatches = 0
     if check:
         console.print(table)
-        console.print("max over cases: " + ", ".join(f"{k} {v:.2e}" for k, v in sorted(worst.items())))
+        console.print("max over cases: " + ", ".join(f"{k} {v:.2e}" for k, (v, _) in sorted(worst.items())))
+        mismatches = _print_verdicts(worst, console)
+    if len(failures) == 1 and len(files) == 1:  # the one case's error is the one line
+        raise InputError(failures[0])
     if failures:
         for failure in failures:
-            console.print(f"[red]error[/red]: {failure}", markup=True, highlight=False)
+            console.print(f"[red]error[/red]: {failure}", markup=True, highlight=False, soft_wrap=True)
         raise InputError(f"{len(failures)} of {len(files)} case(s) failed")
+    if mismatches:
+        raise InputError(f"--check: {mismatches} tolerance(s) not met")
+
+
+def _print_verdicts(worst: dict[str, tuple[float, str]], console) -> int:
+    """One ``pass``/``FAIL`` line per parity tolerance (beside the table, off the JSON lines); returns how
+    many failed."""
+    from navsim_lite.scoring import PARITY_TOLERANCES
+
+    failed = 0
+    for label, tolerance, keys in PARITY_TOLERANCES:
+        value, case = max((worst.get(key, (0.0, "")) for key in keys), key=lambda found: found[0])
+        if value <= tolerance:
+            console.print(f"pass  {label} (worst {value:.1e})", highlight=False)
+        else:
+            failed += 1
+            console.print(f"FAIL  {label}: {value:.3g} in case {case}", highlight=False)
+    return failed

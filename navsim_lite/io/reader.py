@@ -9,7 +9,9 @@ are `Log.validate`'s, run on what was read.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
+import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -49,6 +51,23 @@ from navsim_lite.scene.log import (
 from navsim_lite.scene.map import Map
 from navsim_lite.scene.scene import AgentInput, Scene
 from navsim_lite.scene.tracks import Tracks
+
+
+@functools.lru_cache(maxsize=32)
+def _described_messages(descriptor: bytes) -> frozenset[str]:
+    """Full names of the messages a protobuf schema's FileDescriptorSet describes (none if it is not one)."""
+    from google.protobuf import descriptor_pb2
+
+    try:
+        files = descriptor_pb2.FileDescriptorSet.FromString(descriptor).file
+    except DecodeError:
+        return frozenset()
+    return frozenset(
+        f"{file.package}.{message.name}" if file.package else message.name
+        for file in files
+        for message in file.message_type
+    )
+
 
 METADATA_KEYS = (
     "format_version",
@@ -155,6 +174,12 @@ class LogFile:
                 f"channel {topic}",
                 f"schema encoding {schema.encoding!r}, expected {MESSAGE_ENCODING!r}",
             )
+        if expected not in _described_messages(schema.data):
+            raise SceneLogError(
+                self.source,
+                f"channel {topic}",
+                f"schema {found!r}: its descriptor does not describe {expected}",
+            )
 
     def _messages(self, topics, start_us: int | None = None, end_us: int | None = None):
         """(topic, log_time_ns, data) of ``topics`` with ``start_us <= time <= end_us``, in file order
@@ -254,6 +279,7 @@ class LogFile:
                     f"has {len(header.track_types)} entries for {len(header.track_tokens)} track tokens",
                 )
             self._check_int8(f"{where} track_types", np.asarray(header.track_types, dtype=np.int64))
+            self._check_vehicle(header, f"{where} vehicle")
             if header.log_name != self.metadata.log_name:
                 raise SceneLogError(
                     self.source,
@@ -262,6 +288,17 @@ class LogFile:
                 )
             self._header = header
         return self._header
+
+    def _check_vehicle(self, header: pb.LogHeader, where: str) -> None:
+        """The ego's geometry enters every score: it must be there, finite and of positive size."""
+        if not header.HasField("vehicle"):
+            raise SceneLogError(self.source, where, "missing")
+        for name in codec.VEHICLE_FIELDS:
+            value = getattr(header.vehicle, name)
+            if not (math.isfinite(value) and value > 0):
+                raise SceneLogError(
+                    self.source, f"{where}.{name}", f"is {value!r}, expected a finite length > 0 (metres)"
+                )
 
     @property
     def log_name(self) -> str:

@@ -29,6 +29,15 @@ INDEX_FORMAT = "navsim-lite-scene-set/1"
 MAX_OPEN_LOGS = 8
 
 
+def _check_unique(source: str, split: str, tokens: list[str]) -> None:
+    """A token listed twice would be scored and averaged twice."""
+    seen: set[str] = set()
+    for token in tokens:
+        if token in seen:
+            raise SceneLogError(source, f"splits {split!r}", f"token {token!r} is listed twice")
+        seen.add(token)
+
+
 class SceneSet:
     def __init__(self, root: str | os.PathLike):
         self.root = Path(root)
@@ -82,6 +91,7 @@ class SceneSet:
     def set_split(self, split: str, tokens: Iterable[str]) -> None:
         """Define ``split`` as ``tokens`` (in that order); every token must belong to a registered log."""
         tokens = list(tokens)
+        _check_unique(str(self.root), split, tokens)
         for token in tokens:
             self._log_of(token)
         self._splits[split] = tokens
@@ -121,6 +131,14 @@ class SceneSet:
             raise InputError(
                 f"scene set {self.root}: no split {split!r} (splits: {', '.join(self._splits) or 'none'})"
             )
+        for token in self._splits[split]:  # the index may name a tick that is not one of its log's tokens
+            log_name = self._log_of(token)
+            if token not in self._log_tokens(log_name):
+                raise SceneLogError(
+                    str(self.index_path),
+                    f"splits {split!r}",
+                    f"{token!r} is not a scene token of log {log_name!r}",
+                )
         return list(self._splits[split])
 
     def scene(self, token: str) -> Scene:
@@ -180,7 +198,8 @@ class SceneSet:
         source = str(self.index_path)
         try:
             index = json.loads(self.index_path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        # ValueError: also integers of more than 4300 digits; RecursionError: nesting too deep
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
             raise SceneLogError(source, "index", f"cannot be read as JSON: {error}") from None
         if not isinstance(index, dict) or index.get("format") != INDEX_FORMAT:
             found = index.get("format") if isinstance(index, dict) else type(index).__name__
@@ -201,6 +220,7 @@ class SceneSet:
                 )
         self._logs = dict(logs)
         for split, tokens in splits.items():
+            _check_unique(source, split, tokens)
             for token in tokens:
                 try:
                     log_name, _ = parse_token(token)

@@ -42,6 +42,7 @@ from navsim_lite.scenes.importers.convert import (
     ego_states_from_rear_axle,
     motion_from_positions,
     route_of,
+    safe_log_name,
     vehicle_of_size,
 )
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections, lane_polygon
@@ -367,7 +368,7 @@ def _ego_log(
     matched = index.match_lanes(centres)
     route = route_of(index, centres, matched)
     log = Log(
-        name=f"{scenario.benchmark_id}-ego{ego.id}",
+        name=safe_log_name(scenario.benchmark_id, f"ego{ego.id}"),
         timestamps_us=steps * TICK_US,
         map=map_,
         ego=ego_states,

@@ -4,6 +4,7 @@ graph, and the map coverage check that drops tokens with a counted reason."""
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -23,6 +24,7 @@ from navsim_lite.scenes.importers.geometry import box_corners, drop_repeated_poi
 from navsim_lite.scenes.importers.mapping import MapIndex
 
 DT = 0.1  # s; every supported source records at 10 Hz
+LOG_NAME_MAX = 120  # characters of a log name (it is also a file name)
 VELOCITY_WINDOW = 7  # ticks (0.7 s) of the Savitzky-Golay fit behind velocities and headings
 ACCELERATION_WINDOW = 11  # ticks; second derivatives need a longer fit to stay usable on NGSIM noise
 MIN_HEADING_SPEED = 1.0  # m/s; below it a heading from positions is noise, so the last one is held
@@ -34,6 +36,14 @@ COMMAND_MIN_LOOKAHEAD = 10.0  # m; a turn this close ahead shows as the route's 
 COMMAND_LATERAL_OFFSET = 3.0  # m: about one lane, so a lane change on the route counts as a turn
 ROUTE_EXTENSION = 60.0  # m of lane graph appended after the last lane the log visits
 COVERAGE_MARGIN = 0.5  # m on each side of the ego box that may lie off the map before a token is dropped
+
+
+def safe_log_name(*ids: object) -> str:
+    """A log name made of a source file's ids (benchmark, scenario, dataset, obstacle): every character
+    other than a letter, digit, ``-`` or ``_`` becomes ``_``, so that the name is one file name inside the
+    scene set (never ``..`` or a path) and one token prefix (no ``.``)."""
+    name = re.sub(r"[^A-Za-z0-9_-]", "_", "-".join(str(part) for part in ids))[:LOG_NAME_MAX]
+    return name or "log"
 
 
 @dataclass

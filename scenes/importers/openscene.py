@@ -34,7 +34,13 @@ from navsim_lite.scene import (
     TrafficLights,
     TrafficLightStatus,
 )
-from navsim_lite.scenes.importers.convert import MAX_STEERING, MIN_HEADING_SPEED, ImportedLog, covered_tokens
+from navsim_lite.scenes.importers.convert import (
+    MAX_STEERING,
+    MIN_HEADING_SPEED,
+    ImportedLog,
+    covered_tokens,
+    safe_log_name,
+)
 from navsim_lite.scenes.importers.mapping import MapIndex
 from navsim_lite.scenes.importers.safe_pickle import load_pickle
 
@@ -140,7 +146,7 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
     )
     log_name = str(frames[0]["log_name"])
     log = Log(
-        name=log_name.replace(".", "_"),  # token separator
+        name=safe_log_name(log_name),
         timestamps_us=int(frames[0]["timestamp"]) + ticks * TICK_US,
         map=Map(name=str(frames[0].get("map_location", ""))),
         ego=ego,

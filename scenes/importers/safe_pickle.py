@@ -9,6 +9,7 @@ helpers and a few builtins; anything else means the file is not what it claims t
 from __future__ import annotations
 
 import io
+import math
 import pickle
 from pathlib import Path
 
@@ -25,6 +26,11 @@ _BUILTIN_GLOBALS = {
     for name in ("dict", "list", "tuple", "set", "frozenset", "bytearray", "complex", "slice", "range")
 } | {("collections", "OrderedDict"), ("_codecs", "encode")}
 ALLOWED_GLOBALS = frozenset(_NUMPY_GLOBALS | _BUILTIN_GLOBALS)
+# A pickle names callables with arguments of its choosing: `range(10**10)`, `bytearray(10**10)` or an array
+# of shape (10**10,) take a few bytes to ask for and gigabytes to build. The callables that can allocate
+# more than the file holds are bounded before they are called.
+MAX_ELEMENTS = 1 << 27  # items of one range, bytes of one bytearray, elements of one array
+MAX_ARRAY_BYTES = 1 << 30
 
 
 class RestrictedUnpickler(pickle.Unpickler):
@@ -41,10 +47,44 @@ class RestrictedUnpickler(pickle.Unpickler):
                 "pickle global",
                 f"{module}.{name} is not allowed (only builtins and numpy arrays); refusing to load",
             )
-        return super().find_class(module, name)
+        found = super().find_class(module, name)
+        if (module, name) == ("builtins", "range"):
+            return self._bounded(found, lambda *args: len(range(*args)), f"{module}.{name}")
+        if (module, name) == ("builtins", "bytearray"):
+            return self._bounded(
+                found, lambda *args: args[0] if args and isinstance(args[0], int) else 0, f"{module}.{name}"
+            )
+        if name == "_reconstruct":
+            return self._bounded(found, _array_size, f"{module}.{name}")
+        return found
+
+    def _bounded(self, build, size_of, what: str):
+        """``build`` that first checks the size ``size_of(*args)`` of what it would build."""
+
+        def bounded(*args):
+            size = size_of(*args)
+            if size > MAX_ELEMENTS:
+                raise SceneLogError(
+                    self.source,
+                    "pickle",
+                    f"{what} asks for {size} elements (at most {MAX_ELEMENTS}); refusing to load",
+                )
+            return build(*args)
+
+        return bounded
 
     def persistent_load(self, pid):
         raise SceneLogError(self.source, "pickle persistent id", f"{pid!r} is not allowed; refusing to load")
+
+
+def _array_size(cls, shape, dtype) -> int:
+    """Elements of ``numpy.core.multiarray._reconstruct(cls, shape, dtype)`` (counted by bytes beyond
+    ``MAX_ARRAY_BYTES``, so a wide dtype cannot slip through)."""
+    import numpy as np
+
+    count = math.prod(int(n) for n in np.atleast_1d(shape))
+    item = np.dtype(dtype).itemsize if not isinstance(dtype, bytes) else 1
+    return count if count * item <= MAX_ARRAY_BYTES else max(count, MAX_ELEMENTS + 1)
 
 
 def load_pickle(path: str | Path):

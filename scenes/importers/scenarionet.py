@@ -33,6 +33,7 @@ from navsim_lite.scenes.importers.convert import (
     ego_states_from_rear_axle,
     motion_from_positions,
     route_of,
+    safe_log_name,
     vehicle_of_size,
 )
 from navsim_lite.scenes.importers.geometry import points_in_polygon, polyline_normals, ring_area
@@ -138,7 +139,7 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
     route = route_of(index, centres, matched)
     others = sorted(key for key in tracks if key != sdc_id)
     log = Log(
-        name=f"{metadata.get('dataset', 'scenarionet')}-{scene_id}",
+        name=safe_log_name(metadata.get("dataset", "scenarionet"), scene_id),
         timestamps_us=np.arange(window.start, window.stop, dtype=np.int64) * TICK_US,
         map=map_,
         ego=ego_states,

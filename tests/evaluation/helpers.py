@@ -206,3 +206,12 @@ class HostileAgent(NoisyAgent):
             if action == "nan_after":
                 plan.poses[2, 1] = float("nan")
         return plans
+
+
+class FailingInitAgent(NoisyAgent):
+    """A plugin whose initialize() raises: the CLI must say so in one line."""
+
+    name = "failing_init"
+
+    def initialize(self, checkpoint=None):
+        raise RuntimeError("no weights today")

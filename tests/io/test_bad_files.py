@@ -333,3 +333,28 @@ def test_cli_prints_one_line_and_exits_1(small_log_path, tmp_path, capsys, monke
     assert err.count("\n") == 1 and err.startswith(f"error: {broken}: file: truncated or corrupt MCAP")
     assert "Traceback" not in err
     assert main(["read-log-for-test", str(small_log_path)]) == 0
+
+
+@pytest.mark.parametrize(
+    ("change", "where", "problem"),
+    [
+        (
+            lambda header: setattr(header.vehicle, "width", math.nan),
+            r"vehicle\.width$",
+            "is nan, expected a finite",
+        ),
+        (lambda header: setattr(header.vehicle, "wheel_base", -3.0), r"vehicle\.wheel_base$", "is -3.0"),
+        (lambda header: header.ClearField("vehicle"), r"field vehicle$", "missing"),
+    ],
+)
+def test_bad_vehicle_parameters_in_the_header(small_log_path, tmp_path, change, where, problem):
+    path = rewrite(
+        small_log_path, tmp_path / "vehicle.mcap", edit=_edit_topic(HEADER_TOPIC, pb.LogHeader, change)
+    )
+    _both_reads(path, where, problem)
+
+
+def test_a_schema_with_the_right_name_and_a_garbage_descriptor(small_log_path, tmp_path):
+    schema = ("navsim_lite.TrackStates", b"\xff\x00garbage")
+    path = rewrite(small_log_path, tmp_path / "schema.mcap", schema_of={TRACKS_TOPIC: schema})
+    _both_reads(path, "channel /tracks/state", "its descriptor does not describe navsim_lite.TrackStates")
