@@ -62,8 +62,7 @@ def main() -> int:
     if not CASES.is_dir():
         print(f"parity cases not found at {CASES}", file=sys.stderr)
         return 1
-    from navsim_lite.metrics.scene import ScoringScene
-    from navsim_lite.scoring import score_plans, score_scenes
+    from navsim_lite.scoring import ScoringScene, score_plans, score_scenes
 
     cases = [
         json.loads(p.read_text()) for p in sorted(CASES.glob("*.json")) if not p.name.endswith(".out.json")

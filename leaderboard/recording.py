@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navsim_lite.geometry.boxes import corners_of_boxes
 from navsim_lite.geometry.se2 import relative_to_absolute
-from navsim_lite.planning.geometry import box_corners
 from navsim_lite.scene import Scene
 
 HORIZON_TICKS = 40  # 4 s at 10 Hz
@@ -80,12 +80,12 @@ def record_token(
         stream.log(
             "objects",
             rr.LineStrips2D(
-                list(_closed(box_corners(boxes))),
+                list(_closed(corners_of_boxes(boxes))),
                 radii=0.06,
                 labels=[str(t) for t in scene.tracks.tokens[present]],
             ),
         )
-        ego = box_corners(_ego_box(scene, scene.ego.poses[index]))
+        ego = corners_of_boxes(_ego_box(scene, scene.ego.poses[index]))
         stream.log("ego", rr.LineStrips2D([_closed(ego)], radii=0.08, colors=(220, 0, 0)))
     stream.flush()
     return path

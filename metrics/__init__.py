@@ -1,2 +1,4 @@
-"""navsim_lite.metrics: NAVSIM's PDMS / EPDMS sub-metrics as pure functions over batched arrays
-(proposals x time x ...), plus the scene content they need (`navsim_lite.metrics.scene`). No torch."""
+"""navsim_lite.metrics: NAVSIM's PDMS / EPDMS sub-metrics, one module per metric, each owning its metric
+end to end behind one signature (`navsim_lite.metrics.base`): pure functions over batched arrays
+(proposals x time x ...), with the shapes in their docstrings. `pdms` and `epdms` list the metrics of each
+score and aggregate them. No torch."""

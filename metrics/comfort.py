@@ -1,15 +1,25 @@
 """Comfort (v1 C, weight 2) and the signals v2's history comfort and extended comfort reuse
 (pdm-score.md §3.7). Savitzky-Golay derivatives as nuPlan computes them, rounded to 8 decimals; every
-bound is strict and must hold at every sample."""
+bound is strict and must hold at every sample.
+
+Shapes: states ``(R, T, 11)``, signals ``(R, T)``, checks ``(R, 6)``."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.signal import savgol_filter
 
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
 from navsim_lite.simulation.state import StateIndex
+
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "comfort"
 
 COMFORT_CHECKS = ("lon_acceleration", "lat_acceleration", "jerk", "lon_jerk", "yaw_accel", "yaw_rate")
 LON_ACCELERATION_BOUNDS = (-4.05, 2.40)  # m/s^2
@@ -118,3 +128,16 @@ def comfort_checks(
 def comfort(checks: np.ndarray) -> np.ndarray:
     """``(P,)``: 1 when all six checks pass."""
     return np.where(checks.all(axis=-1), 1.0, 0.0)
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """C ``(R,)``; details: the six checks ``(R, 6)``."""
+    checks = comfort_checks(rows.states, rows.interval_s)
+    c = comfort(checks)
+    explanations = []
+    for p in explained_rows(c < 1.0, rows.explain):
+        failed = [name for name, ok in zip(COMFORT_CHECKS, checks[p], strict=True) if not ok]
+        explanations.append(
+            (p, Explanation(NAME, None, None, f"outside comfort bounds: {', '.join(failed)}"))
+        )
+    return MetricOutput(c, explanations, {"comfort_checks": checks})

@@ -1,10 +1,21 @@
-"""DDC: driving direction compliance ({0, 0.5, 1}; pdm-score.md §3.3). Weight 0 in v1.1, a multiplier in v2."""
+"""DDC: driving direction compliance ({0, 0.5, 1}; pdm-score.md §3.3). Weight 0 in v1.1, a multiplier in v2.
+
+Shapes: ego centres ``(R, T, 2)``, ego-area flags ``(R, T, 3)``, window sums ``(R, T)``."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
 from navsim_lite.metrics.ego_area import ONCOMING_TRAFFIC
+
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "driving_direction_compliance"
 
 HORIZON_S = 1.0
 COMPLIANCE_THRESHOLD_M = 2.0
@@ -35,3 +46,18 @@ def driving_direction_compliance(windows: np.ndarray) -> np.ndarray:
     """``(P,)`` from the window sums ``(P, T)``: max < 2 m -> 1, < 6 m -> 0.5, else 0."""
     worst = windows.max(axis=-1)
     return np.where(worst < COMPLIANCE_THRESHOLD_M, 1.0, np.where(worst < VIOLATION_THRESHOLD_M, 0.5, 0.0))
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """DDC ``(R,)``; v2 leaves out the steps with the ego centre in an intersection."""
+    in_intersection = rows.centre_in_intersection if rows.version == "v2" else None
+    windows = oncoming_progress_windows(rows.centres, rows.ego_areas, rows.interval_s, in_intersection)
+    ddc = driving_direction_compliance(windows)
+    explanations = []
+    for p in explained_rows(ddc < 1.0, rows.explain):
+        step = int(np.argmax(windows[p]))
+        at = seconds(step, rows.interval_s)
+        explanations.append((p, Explanation(
+            NAME, step, at, f"{windows[p, step]:.2f} m against traffic within 1 s up to {at} s",
+        )))  # fmt: skip
+    return MetricOutput(ddc, explanations)

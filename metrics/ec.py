@@ -1,13 +1,21 @@
 """EC: two-frame extended comfort (v2, weight 2, {0, 1}; pdm-score.md §3.9): the plan of this frame
-against the plan of the frame 0.5 s earlier, over their 36 common samples."""
+against the plan of the frame 0.5 s earlier, over their 36 common samples. Shapes: states ``(R, T, 11)``."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
 from navsim_lite.metrics.comfort import derivative, phase_unwrap, smoothed_acceleration
 from navsim_lite.simulation.state import StateIndex
 
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "extended_comfort"
 MAX_RMS_ACCELERATION = 0.7  # m/s^2
 MAX_RMS_JERK = 0.5  # m/s^3
 MAX_RMS_YAW_RATE = 0.1  # rad/s
@@ -46,3 +54,13 @@ def extended_comfort(
     for a, b, limit in zip(now, before, limits, strict=True):
         ok &= np.sqrt(np.mean((a - b) ** 2, axis=-1)) <= limit
     return np.where(ok, 1.0, 0.0)
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """EC ``(R,)`` against ``rows.previous_states``; NaN without them."""
+    ec = extended_comfort(rows.states, rows.previous_states)
+    explanations = [
+        (p, Explanation(NAME, None, None, "inconsistent with the previous frame's plan"))
+        for p in explained_rows(ec < 1.0, rows.explain)
+    ]
+    return MetricOutput(ec, explanations)

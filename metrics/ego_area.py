@@ -1,14 +1,11 @@
-"""Ego-area flags (``_calculate_ego_area``, pdm-score.md §3.0), used by NC, TTC, DDC and DAC."""
+"""Ego-area flags (``_calculate_ego_area``, pdm-score.md §3.0), used by NC, TTC, DDC and DAC. The layers
+are the scene model's ``LANE_LAYERS`` and ``DRIVABLE_LAYERS`` (`navsim_lite.scene.map`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from navsim_lite.scene.map import MapLayer
-
 MULTIPLE_LANES, NON_DRIVABLE_AREA, ONCOMING_TRAFFIC = range(3)
-LANE_LAYERS = (MapLayer.LANE, MapLayer.LANE_CONNECTOR)
-DRIVABLE_LAYERS = (MapLayer.ROADBLOCK, MapLayer.INTERSECTION, MapLayer.DRIVABLE_AREA, MapLayer.CARPARK_AREA)
 
 
 def ego_area_flags(

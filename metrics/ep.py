@@ -1,9 +1,21 @@
-"""EP: ego progress along the route centreline (weighted 5, [0, 1]; pdm-score.md §3.5)."""
+"""EP: ego progress along the route centreline (weighted 5, [0, 1]; pdm-score.md §3.5).
+
+Shapes: ``(R,)`` per proposal. EP runs after the multipliers: v1 masks the progress with their product,
+and the normaliser is the largest masked progress the proposal is compared with."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
+
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "ego_progress"
 PROGRESS_DISTANCE_THRESHOLD_M = 5.0
 
 
@@ -30,9 +42,47 @@ def ego_progress_v2(progress: np.ndarray, normaliser: np.ndarray) -> np.ndarray:
     return np.where(normaliser > PROGRESS_DISTANCE_THRESHOLD_M, normalised, 1.0)
 
 
-def normalisers(masked_progress: np.ndarray, semantics: str, reference_index: int = 0) -> np.ndarray:
-    """``(P,)`` EP denominators. ``"candidate"``: each proposal against the reference only (how NAVSIM
-    scores it as the agent); ``"batch"``: the maximum over all proposals (how PDM-Closed uses the scorer)."""
+def normalisers(
+    masked_progress: np.ndarray,
+    semantics: str,
+    reference_index=0,
+    groups: np.ndarray | None = None,
+    valid: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(P,)`` EP denominators. ``"candidate"``: each proposal against its scene's reference only (how
+    NAVSIM scores it as the agent); ``"batch"``: the maximum over the valid proposals of its scene (how
+    PDM-Closed uses the scorer). ``groups (P,)``: the scene of each proposal (default: all one scene);
+    ``reference_index``: the reference's row, or ``(S,)`` one per scene."""
+    groups = np.zeros(len(masked_progress), dtype=np.int64) if groups is None else groups
     if semantics == "batch":
-        return np.full_like(masked_progress, masked_progress.max())
-    return np.maximum(masked_progress, masked_progress[reference_index])
+        candidates = masked_progress if valid is None else np.where(valid, masked_progress, -np.inf)
+        best = np.full(int(groups.max(initial=0)) + 1, -np.inf)
+        np.maximum.at(best, groups, candidates)
+        return best[groups]
+    references = np.atleast_1d(reference_index)
+    return np.maximum(masked_progress, masked_progress[references[groups]])
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """EP ``(R,)`` from the centreline progress of the ego centre; details: the raw progress (metres)."""
+    measures = rows.pack.centerlines.project(rows.centres[:, [0, -1]], rows.row_scene)
+    progress = raw_progress(measures[:, 0], measures[:, 1])
+    first, *others = rows.multipliers
+    multiplier = terms[first].values
+    for name in others:
+        multiplier = multiplier * terms[name].values
+    normaliser = normalisers(
+        progress * multiplier, rows.semantics, rows.reference_rows, rows.row_scene, rows.valid
+    )
+    if rows.version == "v1":
+        ep = ego_progress_v1(progress, multiplier, normaliser)
+    else:
+        ep = ego_progress_v2(progress, normaliser)
+    explanations = []
+    for p in explained_rows(ep < 1.0, rows.explain):
+        if multiplier[p] == 0.0 and ep[p] == 0.0:
+            message = "ego progress is 0 because a multiplier (NC/DAC) failed"
+        else:
+            message = f"progress {progress[p]:.2f} m of the best {normaliser[p]:.2f} m"
+        explanations.append((p, Explanation(NAME, None, None, message)))
+    return MetricOutput(ep, explanations, {"progress_raw_m": progress})

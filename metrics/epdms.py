@@ -1,19 +1,19 @@
 """EPDMS (NAVSIM v2): NC * DAC * DDC * TLC * (5 EP + 5 TTC + 2 LK + 2 HC + 2 EC) / 16, with EC's weight
-dropped where EC is NaN, and the human penalty filter (pdm-score.md §3.10)."""
+dropped where EC is NaN, and the human penalty filter (pdm-score.md §3.10); and its list of metrics.
+
+`METRICS` is evaluated in order, as `navsim_lite.metrics.pdms.METRICS` (comfort is computed and reported
+but is not part of EPDMS).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-MULTIPLIERS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
-               "traffic_light_compliance")  # fmt: skip
-WEIGHTS = {
-    "ego_progress": 5.0,
-    "time_to_collision_within_bound": 5.0,
-    "lane_keeping": 2.0,
-    "history_comfort": 2.0,
-    "extended_comfort": 2.0,
-}
+from navsim_lite.metrics import comfort, dac, ddc, ec, ep, hc, lk, nc, tlc, ttc
+
+METRICS = (nc, dac, ddc, ttc, tlc, lk, hc, ec, ep, comfort)
+MULTIPLIERS = (nc.NAME, dac.NAME, ddc.NAME, tlc.NAME)
+WEIGHTS = {ep.NAME: 5.0, ttc.NAME: 5.0, lk.NAME: 2.0, hc.NAME: 2.0, ec.NAME: 2.0}
 
 
 def human_penalty_filter(columns: dict[str, np.ndarray], human: dict[str, float]) -> dict[str, np.ndarray]:
@@ -38,3 +38,12 @@ def epdms(columns: dict[str, np.ndarray]) -> np.ndarray:
         total = total + np.where(known, w * np.nan_to_num(value), 0.0)
         weight = weight + np.where(known, w, 0.0)
     return product * total / weight
+
+
+def aggregate(columns: dict[str, np.ndarray], human: dict[str, float] | None = None):
+    """The columns as scored (with the human filter applied to the score's terms when ``human`` is given)
+    and the EPDMS ``(P,)``."""
+    if human is not None:
+        terms = {name: columns[name] for name in (*MULTIPLIERS, *WEIGHTS)}
+        columns = {**columns, **human_penalty_filter(terms, human)}
+    return columns, epdms(columns)

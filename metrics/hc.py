@@ -1,13 +1,21 @@
 """HC: history comfort (v2, weight 2, {0, 1}; pdm-score.md §3.7): the six comfort checks over the logged
-past prepended to the simulated states, with v2's windows and centre-shifted accelerations."""
+past prepended to the simulated states, with v2's windows and centre-shifted accelerations. Shapes: states ``(R, T, 11)``, history ``(H, 11)``."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
 from navsim_lite.metrics.comfort import comfort_checks
 from navsim_lite.simulation.state import StateIndex
 
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "history_comfort"
 V2_ACCELERATION_WINDOW = 8
 V2_JERK_WINDOW = 15
 
@@ -40,3 +48,19 @@ def history_comfort(
         lat_acceleration=lat,
     )
     return np.where(checks.all(axis=-1), 1.0, 0.0), checks
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """HC ``(R,)``, each row with the logged past of its own scene."""
+    hc = np.ones(rows.num_rows)
+    for s, scene in enumerate(rows.pack.scenes):
+        in_scene = np.flatnonzero(rows.row_scene == s)
+        history = None if scene.human_history is None else scene.human_history.states
+        hc[in_scene] = history_comfort(
+            rows.states[in_scene], history, rows.vehicle.rear_axle_to_center, rows.interval_s
+        )[0]
+    explanations = [
+        (p, Explanation(NAME, None, None, "uncomfortable with the logged past prepended"))
+        for p in explained_rows(hc < 1.0, rows.explain)
+    ]
+    return MetricOutput(hc, explanations)

@@ -4,13 +4,26 @@ NAVSIM walks the steps in order; per proposal, a contact that is not at fault pu
 list for the rest of the horizon, while an at-fault contact keeps it. So an object counts exactly when its
 *first* contact is at fault, and the collision time is that first contact. This is what is computed here,
 for all proposals and objects at once.
+
+Shapes: contacts ``(R, T, N)`` (R proposals, T steps, N objects of the row's scene); per object ``(R, N)``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, segment_overlaps_convex
+from navsim_lite.geometry.se2 import relative_angle
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_pairs, seconds
+
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "no_at_fault_collisions"
 
 STOPPED_EGO_SPEED = 5e-2  # m/s, ego speed at or below which a contact is STOPPED_EGO
 STOPPED_TRACK_SPEED = 5e-2  # m/s, first-sighting speed at or below which an agent counts as stopped
@@ -77,3 +90,39 @@ def no_at_fault_collisions(
     scores = np.where(counted, penalty, 1.0).min(axis=1, initial=1.0)
     steps = np.where(counted, first_step, np.inf).min(axis=1, initial=np.inf)
     return scores, steps
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """NC ``(R,)`` of the ego boxes against the logged boxes at the same step; details: the time of the
+    first at-fault collision ``(R,)`` (inf where none)."""
+    states, pack, row_scene = rows.states, rows.pack, rows.row_scene
+    ego_boxes, coords = rows.ego_boxes, rows.coords
+    contacts = rows.box_contacts(lambda r, q: ego_boxes[r, q], rows.centres, np.arange(rows.num_steps))
+    first_step = first_contact(contacts)
+    p_idx, n_idx = np.nonzero(first_step >= 0)
+    t_idx = first_step[p_idx, n_idx]
+    collision_types = np.zeros(first_step.shape, dtype=np.int64)
+    first_at_fault = np.zeros(first_step.shape, dtype=bool)
+    if len(p_idx):
+        s_idx = row_scene[p_idx]
+        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[s_idx, t_idx, n_idx])
+        front = segment_overlaps_convex(
+            coords[p_idx, t_idx, FRONT_LEFT],
+            coords[p_idx, t_idx, FRONT_RIGHT],
+            pack.corners[s_idx, t_idx, n_idx],
+        )
+        kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[s_idx, n_idx], angle, front)
+        collision_types[p_idx, n_idx] = kinds
+        first_at_fault[p_idx, n_idx] = at_fault(kinds, rows.risky_area[p_idx, t_idx])
+    nc, collision_step = no_at_fault_collisions(first_step, first_at_fault, pack.is_agent[row_scene])
+    explanations = []
+    for p, n in explained_pairs(first_at_fault & (first_step >= 0), rows.explain):
+        step = int(first_step[p, n])
+        kind = CollisionType(collision_types[p, n]).name
+        token, type_name = rows.describe(p, n)
+        at = seconds(step, rows.interval_s)
+        explanations.append((p, Explanation(
+            NAME, step, at, f"at-fault {kind} with {type_name} {token} at {at} s",
+            token=token, object_type=type_name, collision_type=kind,
+        )))  # fmt: skip
+    return MetricOutput(nc, explanations, {"time_to_at_fault_collision_s": collision_step * rows.interval_s})

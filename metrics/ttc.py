@@ -4,12 +4,26 @@ The ego box at step i is moved straight ahead at its current speed by 0, 0.3, 0.
 against the logged boxes at step i + delta. Events are visited in (step, delta) order; a non-violating
 event puts the object on the proposal's skip list, and events while the ego is slower than 0.005 m/s are
 skipped without listing. So TTC fails exactly when some object's first counted event is a violation.
+
+Shapes: events ``(R, T', D, N)`` (R proposals, T' ego steps, D projections, N objects of the row's scene).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from navsim_lite.errors import InputError
+from navsim_lite.geometry.se2 import relative_angle
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_pairs, seconds
+
+if TYPE_CHECKING:
+    from navsim_lite.scoring.rows import ProposalRows
+
+NAME = "time_to_collision_within_bound"
+V2_LAST_STEP = 31  # v2 caches 41 frames, so TTC checks ego steps 0..31 only
 PROJECTION_STEPS = (0, 3, 6, 9)  # np.arange(0, 10, 3), in 0.1 s steps
 STOPPED_SPEED = 5e-3  # m/s
 AHEAD_ANGLE = np.deg2rad(30)
@@ -56,3 +70,50 @@ def time_to_collision_within_bound(
     scores = np.where(counted.any(axis=1), 0.0, 1.0)
     steps = np.where(counted, first_flat // num_projections, np.inf).min(axis=1, initial=np.inf)
     return scores, steps
+
+
+def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
+    """TTC ``(R,)``; details: the time of the first violation ``(R,)`` (inf where none)."""
+    states, pack, row_scene, speeds = rows.states, rows.pack, rows.row_scene, rows.speeds
+    ego_boxes = rows.ego_boxes
+    last_step = rows.num_steps - 1 if rows.version == "v1" else min(rows.num_steps - 1, V2_LAST_STEP)
+    ttc_steps = np.arange(last_step + 1)
+    offsets = np.array(PROJECTION_STEPS)
+    if pack.num_frames < last_step + 1 + offsets[-1]:
+        raise InputError(f"{pack.num_frames} observation frames, TTC needs {last_step + 1 + offsets[-1]}")
+    velocity = projection_velocity(states[:, ttc_steps], speeds[:, ttc_steps])  # (R, T', 2)
+    offset_s = projection_offsets(rows.interval_s)
+    d = len(offsets)
+    projected_centres = (
+        rows.centres[:, ttc_steps, None] + velocity[:, :, None] * offset_s[None, None, :, None]
+    )
+
+    def projected_at(r, q):
+        t, k = np.divmod(q, d)
+        return projected_boxes(ego_boxes[r, t], velocity[r, t], offset_s[k])
+
+    event_frames = (ttc_steps[:, None] + offsets[None, :]).reshape(-1)
+    events = rows.box_contacts(
+        projected_at, projected_centres.reshape(rows.num_rows, -1, 2), event_frames
+    ).reshape(rows.num_rows, len(ttc_steps), d, -1)
+    events &= (speeds[:, ttc_steps] >= STOPPED_SPEED)[:, :, None, None]
+    first_flat = first_event(events)
+    first_violates = np.zeros(first_flat.shape, dtype=bool)
+    p_idx, n_idx = np.nonzero(first_flat >= 0)
+    if len(p_idx):
+        t_idx = first_flat[p_idx, n_idx] // d
+        frame = t_idx + offsets[first_flat[p_idx, n_idx] % d]
+        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[row_scene[p_idx], frame, n_idx])
+        risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
+        first_violates[p_idx, n_idx] = is_violation(angle, risky)
+    ttc, ttc_step = time_to_collision_within_bound(first_flat, first_violates, d)
+    explanations = []
+    for p, n in explained_pairs(first_violates, rows.explain):
+        step, delta = divmod(int(first_flat[p, n]), d)
+        token, type_name = rows.describe(p, n)
+        at = seconds(step, rows.interval_s)
+        explanations.append((p, Explanation(
+            NAME, step, at, f"{type_name} {token} within {offsets[delta] / 10:.1f} s of the ego projected from {at} s",
+            token=token, object_type=type_name,
+        )))  # fmt: skip
+    return MetricOutput(ttc, explanations, {"time_to_ttc_infraction_s": ttc_step * rows.interval_s})

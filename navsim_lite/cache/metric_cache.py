@@ -30,11 +30,9 @@ _CODE = (
     "navsim_lite.scoring",
     "navsim_lite.geometry",
     "navsim_lite.planning.forecasts",
-    "navsim_lite.planning.geometry",
     "navsim_lite.planning.idm",
     "navsim_lite.planning.pdm_closed",
     "navsim_lite.planning.route",
-    "navsim_lite.planning.scoring_scene",
     "navsim_lite.cache.scene",
 )
 
@@ -80,7 +78,7 @@ class CacheEntry:
     token: str
     key: str
     profile: str
-    scoring_scene: object  # navsim_lite.metrics.scene.ScoringScene
+    scoring_scene: object  # navsim_lite.scoring.scoring_scene.ScoringScene
     reference_poses: np.ndarray  # (51, 3) global PDM-Closed poses at 0, 0.1 .. 5.0 s
 
     def score(self, plan_local: np.ndarray, interval_s: float = 0.5, explain: bool = True):
@@ -119,12 +117,9 @@ class MetricCache:
     supplies the scenes that `get` needs to check and build entries."""
 
     def __init__(self, root: str | Path, scenes=None, profile: str = "navsim-v1.1"):
-        from navsim_lite.planning.pdm_closed import PROFILES
+        from navsim_lite.simulation.profiles import check_profile
 
-        if profile not in PROFILES:
-            from navsim_lite.errors import InputError
-
-            raise InputError(f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+        check_profile(profile)
         self.root = Path(root)
         self.scenes = scenes
         self.profile = profile

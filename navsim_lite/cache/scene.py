@@ -10,11 +10,11 @@ import numpy as np
 
 from navsim_lite.planning.forecasts import ObjectFrames
 from navsim_lite.planning.route import scene_route
-from navsim_lite.planning.scoring_scene import build_scoring_scene
 from navsim_lite.scene.ego import EGO_FIELDS
 from navsim_lite.scene.map import Map
 from navsim_lite.scene.scene import Scene
 from navsim_lite.scene.tracks import TRACK_FIELDS, TrackType
+from navsim_lite.scoring.scoring_scene import build_scoring_scene
 
 HORIZON_STEPS = 50  # 0..5 s at 0.1 s: 51 frames
 
@@ -44,7 +44,7 @@ def scoring_scene_from_scene(scene: Scene):
     """The scorer's `ScoringScene` of ``scene`` with its logged future objects; route lanes and
     centreline are PDM-Closed's (pdm-score.md §2.2)."""
     route, _, line = scene_route(scene)
-    return build_scoring_scene(scene, route, line, ground_truth_objects(scene))
+    return build_scoring_scene(scene, route.lane_ids, line.poses, ground_truth_objects(scene))
 
 
 def _update(digest, *arrays) -> None:

@@ -219,3 +219,37 @@ def boxes_touch_polygon(
         axis=1,
     )
     return corner_inside | crossing | inside
+
+
+def corners_of_boxes(boxes: np.ndarray) -> np.ndarray:
+    """Corners ``(..., 4, 2)`` (FL, RL, RR, FR) of boxes ``(..., 5)`` = (x, y, heading, length, width)."""
+    boxes = np.asarray(boxes, dtype=np.float64)
+    return box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
+
+
+_NEXT_CORNER = np.array([1, 2, 3, 0])
+
+
+def convex_distance(corners_a: np.ndarray, corners_b: np.ndarray) -> np.ndarray:
+    """Distance between convex quadrilaterals ``(..., 4, 2)`` (broadcast); 0 where they intersect."""
+    a, b = np.broadcast_arrays(corners_a, corners_b)
+
+    def corner_to_edges(points, poly):
+        start = poly[..., None, :, :]
+        edge = poly[..., _NEXT_CORNER, :][..., None, :, :] - start
+        rel = points[..., :, None, :] - start
+        t = np.clip((rel * edge).sum(-1) / np.maximum((edge * edge).sum(-1), 1e-12), 0.0, 1.0)
+        return np.linalg.norm(rel - t[..., None] * edge, axis=-1).min(axis=(-1, -2))
+
+    dist = np.minimum(corner_to_edges(a, b), corner_to_edges(b, a))
+    return np.where(convex_overlap(a, b), 0.0, dist)
+
+
+def ego_box(pose: np.ndarray, v) -> np.ndarray:
+    """The (x, y, heading, length, width) box ``(..., 5)`` of vehicle ``v`` (`VehicleParameters`) at
+    rear-axle ``pose (..., 3)``."""
+    pose = np.asarray(pose, dtype=np.float64)
+    centre_x = pose[..., 0] + v.rear_axle_to_center * np.cos(pose[..., 2])
+    centre_y = pose[..., 1] + v.rear_axle_to_center * np.sin(pose[..., 2])
+    shape = np.broadcast_to(np.array([v.length, v.width]), (*pose.shape[:-1], 2))
+    return np.concatenate([np.stack([centre_x, centre_y, pose[..., 2]], axis=-1), shape], axis=-1)

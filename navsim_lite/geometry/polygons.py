@@ -402,3 +402,44 @@ class PackedPolygons:
             else:
                 out[columns, :, k] = found.reshape(-1, num_rows)
         return out.transpose(1, 0, 2)
+
+
+# The even-odd family: plain point-in-polygon and distance tests for the planner (boundary points fall
+# either way); the scorer's strict containment above reproduces GEOS's boundary semantics instead.
+
+
+def points_in_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Even-odd test of points ``(M, 2)`` against a closed ring ``(K, 2)``; returns ``(M,)`` bool."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    x, y = points[:, 0:1], points[:, 1:2]
+    a = ring
+    b = np.roll(ring, -1, axis=0)
+    crosses = (a[:, 1] > y) != (b[:, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (crosses & (x < x_at)).sum(axis=1) % 2 == 1
+
+
+def points_in_polygon(points: np.ndarray, polygon) -> np.ndarray:
+    """Points ``(M, 2)`` inside the exterior and outside every hole; ``(M,)`` bool."""
+    inside = points_in_ring(points, polygon.exterior)
+    for hole in polygon.interiors:
+        inside &= ~points_in_ring(points, hole)
+    return inside
+
+
+def distance_to_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Distance of points ``(M, 2)`` to the closed ring's boundary ``(K, 2)``; ``(M,)``."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    a = ring[None]
+    ab = np.roll(ring, -1, axis=0)[None] - a
+    ap = points[:, None] - a
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(axis=1)
+
+
+def distance_to_polygon(points: np.ndarray, polygon) -> np.ndarray:
+    """0 inside the polygon, else the distance to its boundary; ``(M,)``."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    dist = np.min([distance_to_ring(points, ring) for ring in polygon.rings], axis=0)
+    return np.where(points_in_polygon(points, polygon), 0.0, dist)

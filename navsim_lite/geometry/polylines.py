@@ -193,3 +193,71 @@ def _nearest_segments(points, owner, chunk_centre, chunk_radius, start, end, del
                     best, best_measure = d, m
         distance[q], measure[q] = best, best_measure
     return distance, measure
+
+
+class Path:
+    """A path of poses ``(K, 3)`` with cumulative arc length: NAVSIM's ``PDMPath``.
+
+    Consecutive duplicate points are dropped (lane ends repeat the next lane's start), headings
+    are unwrapped so that linear interpolation never turns the long way round.
+    """
+
+    def __init__(self, poses: np.ndarray):
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        keep = np.ones(len(poses), dtype=bool)
+        keep[1:] = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1) > 1e-6
+        poses = poses[keep].copy()
+        if len(poses) < 2:
+            raise ValueError(f"a path needs at least 2 distinct points, got {len(poses)}")
+        poses[:, 2] = np.unwrap(poses[:, 2])
+        self.poses = poses
+        self.progress = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))]
+        )
+
+    @classmethod
+    def from_points(cls, points: np.ndarray) -> Path:
+        """A path through ``(K, 2)`` points, headings from the segment directions."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        keep = np.ones(len(points), dtype=bool)
+        keep[1:] = np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6
+        points = points[keep]
+        return cls(np.column_stack([points, polyline_headings(points)]))
+
+    @property
+    def length(self) -> float:
+        return float(self.progress[-1])
+
+    def interpolate(self, s: np.ndarray) -> np.ndarray:
+        """Poses ``(..., 3)`` at arc lengths ``s`` (clipped to the path)."""
+        s = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
+        return np.stack([np.interp(s, self.progress, self.poses[:, k]) for k in range(3)], axis=-1)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Arc length of the closest path point to each of ``points`` ``(..., 2)``."""
+        points = np.asarray(points, dtype=np.float64)
+        flat = points.reshape(-1, 2)
+        a = self.poses[:-1, :2]
+        ab = self.poses[1:, :2] - a
+        ap = flat[:, None] - a[None]
+        seg_len2 = np.maximum((ab * ab).sum(-1), 1e-12)
+        t = np.clip((ap * ab[None]).sum(-1) / seg_len2, 0.0, 1.0)
+        dist2 = ((ap - t[..., None] * ab[None]) ** 2).sum(-1)
+        best = dist2.argmin(axis=1)
+        s = self.progress[best] + t[np.arange(len(flat)), best] * np.sqrt(seg_len2[best])
+        return s.reshape(points.shape[:-1])
+
+    def offset(self, lateral: float) -> Path:
+        """The parallel path ``lateral`` metres to the left (negative: right)."""
+        h = self.poses[:, 2]
+        shifted = self.poses.copy()
+        shifted[:, 0] -= lateral * np.sin(h)
+        shifted[:, 1] += lateral * np.cos(h)
+        return Path(shifted)
+
+
+def polyline_headings(points: np.ndarray) -> np.ndarray:
+    """Heading of each point of ``(K, 2)``: its outgoing segment, the last point its incoming one."""
+    diff = np.diff(points, axis=0)
+    headings = np.arctan2(diff[:, 1], diff[:, 0])
+    return np.concatenate([headings, headings[-1:]])

@@ -3,11 +3,34 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+# Two angle wraps, each as a numpy function and its compiled scalar twin (same arithmetic, tested equal):
+# nuPlan's ``principal_value`` (a modulo, result in [-pi, pi)) and NAVSIM's ``normalize_angle`` (arctan2
+# of sine and cosine, result in [-pi, pi]). They differ in the last bits, so each caller keeps the one
+# the official code uses at that place.
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     """Wrap angles to [-pi, pi) (the principal value nuPlan's ``principal_value`` returns)."""
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True)
+def wrap_angle_scalar(angle: float) -> float:
+    """`wrap_angle` of one float, for compiled loops (Python's float modulo is numpy's remainder)."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def normalize_angle(angle: np.ndarray | float) -> np.ndarray:
+    """NAVSIM's ``normalize_angle``: ``arctan2(sin, cos)``, in [-pi, pi]."""
+    return np.arctan2(np.sin(angle), np.cos(angle))
+
+
+@njit(cache=True)
+def normalize_angle_scalar(angle: float) -> float:
+    """`normalize_angle` of one float, for compiled loops."""
+    return np.arctan2(np.sin(angle), np.cos(angle))
 
 
 def relative_to_absolute(origin: np.ndarray, local: np.ndarray) -> np.ndarray:

@@ -7,13 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import convex_overlap
-from navsim_lite.planning.geometry import box_corners
+from navsim_lite.geometry.boxes import convex_overlap, corners_of_boxes, ego_box
 from navsim_lite.scene.scene import Scene
 from navsim_lite.scene.tracks import TrackType
-from navsim_lite.scene.vehicle import VehicleParameters
+from navsim_lite.scoring.scoring_scene import MAP_RADIUS
 
-MAP_RADIUS = 100.0  # m around the ego centre
 # NAVSIM's object manager keeps the nearest objects of each kind.
 MAX_OBJECTS = {"vehicle": 50, "pedestrian": 25, "bicycle": 10, "static": 50}
 _KIND = {TrackType.VEHICLE: "vehicle", TrackType.PEDESTRIAN: "pedestrian", TrackType.BICYCLE: "bicycle"}
@@ -39,15 +37,6 @@ class ObjectFrames:
         return ~np.isin(self.types, [int(t) for t in _KIND])
 
 
-def ego_box(pose: np.ndarray, v: VehicleParameters) -> np.ndarray:
-    """The ego's (x, y, heading, length, width) box at rear-axle ``pose`` ``(..., 3)``."""
-    pose = np.asarray(pose, dtype=np.float64)
-    centre_x = pose[..., 0] + v.rear_axle_to_center * np.cos(pose[..., 2])
-    centre_y = pose[..., 1] + v.rear_axle_to_center * np.sin(pose[..., 2])
-    shape = np.broadcast_to(np.array([v.length, v.width]), (*pose.shape[:-1], 2))
-    return np.concatenate([np.stack([centre_x, centre_y, pose[..., 2]], axis=-1), shape], axis=-1)
-
-
 def _selected_objects(scene: Scene) -> np.ndarray:
     """Indices of the current frame's objects PDM-Closed keeps: within 100 m, not EGO, nearest per
     kind, and not touching the ego at t = 0 (NAVSIM's ``collided_track_ids``)."""
@@ -58,7 +47,7 @@ def _selected_objects(scene: Scene) -> np.ndarray:
     distance = np.hypot(tracks.x[i, valid] - ego[0], tracks.y[i, valid] - ego[1])
     near = distance <= MAP_RADIUS
     valid, distance = valid[near], distance[near]
-    touching = convex_overlap(box_corners(ego), box_corners(tracks.boxes(i)[valid]))
+    touching = convex_overlap(corners_of_boxes(ego), corners_of_boxes(tracks.boxes(i)[valid]))
     valid, distance = valid[~touching], distance[~touching]
     kinds = np.array([_KIND.get(TrackType(int(t)), "static") for t in tracks.types[valid]], dtype=object)
     keep = []
@@ -115,13 +104,13 @@ def red_light_stops(scene: Scene, route_lane_ids: tuple[str, ...]) -> np.ndarray
     """Boxes ``(M, 5)`` (x, y, heading, length, width) at the entry of every on-route lane connector whose
     signal is RED at the current frame: PDM-Closed treats them as static obstacles (pdm-score.md §4.1).
     Connectors the ego already stands in are skipped."""
-    from navsim_lite.planning.geometry import polyline_headings
+    from navsim_lite.geometry.polylines import polyline_headings
     from navsim_lite.scene.ego import TrafficLightStatus
     from navsim_lite.scene.map import MapLayer
 
     i = scene.current_index
     lights = scene.traffic_lights
-    ego = box_corners(ego_box(scene.current_pose, scene.vehicle))
+    ego = corners_of_boxes(ego_box(scene.current_pose, scene.vehicle))
     boxes = []
     for lane_id in route_lane_ids:
         lane = scene.map.lanes[lane_id]
@@ -137,6 +126,6 @@ def red_light_stops(scene: Scene, route_lane_ids: tuple[str, ...]) -> np.ndarray
         )
         entry = lane.centerline[0] + RED_LIGHT_DEPTH / 2 * np.array([np.cos(heading), np.sin(heading)])
         box = np.array([entry[0], entry[1], heading, RED_LIGHT_DEPTH, max(width, 1.0)])
-        if not convex_overlap(ego, box_corners(box)):
+        if not convex_overlap(ego, corners_of_boxes(box)):
             boxes.append(box)
     return np.array(boxes).reshape(-1, 5)

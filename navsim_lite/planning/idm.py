@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import convex_overlap
-from navsim_lite.planning.forecasts import ObjectFrames, ego_box
-from navsim_lite.planning.geometry import Polyline, box_corners, convex_distance
+from navsim_lite.geometry.boxes import convex_distance, convex_overlap, corners_of_boxes, ego_box
+from navsim_lite.geometry.polylines import Path
+from navsim_lite.planning.forecasts import ObjectFrames
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 
 
@@ -54,7 +54,7 @@ def idm_acceleration(
 class Corridor:
     """A path substring buffered by half the ego width with square caps, as 1 m rectangles."""
 
-    def __init__(self, path: Polyline, start: float, length: float, width: float):
+    def __init__(self, path: Path, start: float, length: float, width: float):
         end = min(start + length, path.length)
         count = max(int(np.ceil(end - start)), 1)
         s = np.linspace(start, max(end, start + 1e-3), count + 1)
@@ -66,7 +66,7 @@ class Corridor:
         seg_len = np.maximum(np.linalg.norm(delta, axis=1), 1e-3)
         heading = np.arctan2(delta[:, 1], delta[:, 0])
         boxes = np.column_stack([mid, heading, seg_len + 0.05, np.full(len(mid), width)])
-        self.corners = box_corners(boxes)  # (K, 4, 2)
+        self.corners = corners_of_boxes(boxes)  # (K, 4, 2)
         self.centres = mid
         # Every corridor point lies within this radius of some rectangle centre.
         self.reach = float(np.hypot(seg_len.max() + 0.05, width) / 2.0)
@@ -88,7 +88,7 @@ class Corridor:
 
 
 def _leading_agents(
-    paths: list[Polyline],
+    paths: list[Path],
     corridors: list[Corridor],
     path_index: np.ndarray,
     progress: np.ndarray,
@@ -104,7 +104,7 @@ def _leading_agents(
     lead_rear = np.full(len(path_index), vehicle.length / 2.0)
     if len(object_boxes) == 0:
         return lead_s, lead_v, lead_rear
-    obj_corners = box_corners(object_boxes[:, :5])
+    obj_corners = corners_of_boxes(object_boxes[:, :5])
     for p, (path, corridor) in enumerate(zip(paths, corridors, strict=True)):
         inside = np.flatnonzero(corridor.intersects(obj_corners))
         if len(inside) == 0:
@@ -124,7 +124,7 @@ def _leading_agents(
 
 
 def rollout_proposals(
-    paths: list[Polyline],
+    paths: list[Path],
     target_speeds: np.ndarray,
     ego_pose: np.ndarray,
     ego_speed: float,
@@ -174,7 +174,7 @@ def rollout_proposals(
         refresh = step % lead_update_every == 0 or (step == 1 and not phantom_first_leader)
         if refresh:
             poses = _poses(paths, path_index, progress[:, step - 1])
-            ego_corners = box_corners(ego_box(poses, vehicle))
+            ego_corners = corners_of_boxes(ego_box(poses, vehicle))
             obs_step = min(step, forecast.boxes.shape[0] - 1)
             lead_s, lead_v, lead_rear = _leading_agents(
                 paths,
@@ -194,7 +194,7 @@ def rollout_proposals(
     return Rollout(poses, progress, speed, path_index, target)
 
 
-def _poses(paths: list[Polyline], path_index: np.ndarray, progress: np.ndarray) -> np.ndarray:
+def _poses(paths: list[Path], path_index: np.ndarray, progress: np.ndarray) -> np.ndarray:
     out = np.empty((len(path_index), 3))
     for p, path in enumerate(paths):
         rows = path_index == p

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navsim_lite.planning.geometry import Polyline, box_corners
+from navsim_lite.geometry.boxes import corners_of_boxes
+from navsim_lite.geometry.polylines import Path
 from navsim_lite.planning.idm import Corridor
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 
@@ -209,7 +210,7 @@ def _problem(vehicle: VehicleParameters, weights: MPCWeights, solver: str = "ipo
 
 
 def lead_limits(
-    path: Polyline,
+    path: Path,
     start_progress: float,
     object_boxes: np.ndarray,
     reference_progress: np.ndarray,
@@ -229,7 +230,7 @@ def lead_limits(
         return limit
     corridor = Corridor(path, start_progress, corridor_length, vehicle.width)
     for k in range(len(reference_progress)):
-        corners = box_corners(object_boxes[k, :, :5])
+        corners = corners_of_boxes(object_boxes[k, :, :5])
         inside = corridor.intersects(corners)
         if not inside.any():
             continue
@@ -249,7 +250,7 @@ def lead_limits(
 
 
 def lateral_limits(
-    path: Polyline, progress: np.ndarray, drivable: callable, resolution: float = 0.25
+    path: Path, progress: np.ndarray, drivable: callable, resolution: float = 0.25
 ) -> tuple[np.ndarray, np.ndarray]:
     """Free lateral interval ``(lo, hi)`` ``(K,)`` around the path at ``progress``: the run of offsets
     (left positive) around 0 whose points ``drivable(points (M, 2)) -> (M,) bool`` accepts."""
@@ -274,7 +275,7 @@ def lateral_limits(
 
 
 def refine(
-    path: Polyline,
+    path: Path,
     initial_state: np.ndarray,
     initial_accel: float,
     guess_poses: np.ndarray,
@@ -356,8 +357,8 @@ OUTCOME_COUNTS = dict.fromkeys(OUTCOMES, 0)
 
 def drivable_test(scene) -> callable:
     """``points (M, 2) -> (M,) bool``: inside a ROADBLOCK, INTERSECTION or CARPARK_AREA near the ego."""
-    from navsim_lite.planning.geometry import points_in_polygon
-    from navsim_lite.planning.scoring_scene import ego_centre, map_polygons_near
+    from navsim_lite.geometry.polygons import points_in_polygon
+    from navsim_lite.scoring.scoring_scene import ego_centre, map_polygons_near
 
     drivable_layers = {"ROADBLOCK", "INTERSECTION", "CARPARK_AREA"}
     polygons = [

@@ -17,15 +17,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navsim_lite.geometry.polylines import Path
 from navsim_lite.planning.forecasts import ObjectFrames, constant_velocity_forecast, red_light_stops
-from navsim_lite.planning.geometry import Polyline
 from navsim_lite.planning.idm import IDMParameters, Rollout, rollout_proposals
 from navsim_lite.planning.route import Route, scene_route, speed_limit
-from navsim_lite.planning.scoring_scene import planner_scoring_scene
 from navsim_lite.scene.map import Lane
 from navsim_lite.scene.scene import Scene
+from navsim_lite.scoring.scoring_scene import ScoringScene, build_scoring_scene
+from navsim_lite.simulation.profiles import check_profile
 
-PROFILES = ("navsim-v1.1", "corrected")
 NUM_POSES = 50  # the reference is 5 s at 0.1 s
 PROPOSAL_STEPS = 40  # proposals are simulated and scored over 4 s
 DT = 0.1
@@ -48,11 +48,11 @@ class PlannerContext:
 
     route: Route
     start_lane: Lane
-    centerline: Polyline
-    paths: list[Polyline]
+    centerline: Path
+    paths: list[Path]
     target_speeds: np.ndarray
     forecast: ObjectFrames
-    scoring_scene: object  # navsim_lite.metrics.scene.ScoringScene over the forecast
+    scoring_scene: ScoringScene  # over the forecast
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,20 +74,14 @@ class PDMClosedPlan:
         return self.trajectory[1:]
 
 
-def _check_profile(profile: str) -> None:
-    if profile not in PROFILES:
-        from navsim_lite.errors import InputError
-
-        raise InputError(f"unknown PDM-Closed profile {profile!r} (known: {', '.join(PROFILES)})")
-
-
 def planner_context(scene: Scene, config: PDMClosedConfig | None = None) -> PlannerContext:
     config = config or PDMClosedConfig()
     route, lane, line = scene_route(scene)
     paths = [line] + [line.offset(offset) for offset in config.lateral_offsets]
     target_speeds = np.asarray(config.speed_fractions) * speed_limit(lane)
     forecast = constant_velocity_forecast(scene, num_steps=NUM_POSES + 1)
-    scoring_scene = planner_scoring_scene(scene, route, line, forecast)
+    # PDM-Closed scores its proposals against its own forecast
+    scoring_scene = build_scoring_scene(scene, route.lane_ids, line.poses, forecast)
     return PlannerContext(route, lane, line, paths, target_speeds, forecast, scoring_scene)
 
 
@@ -111,7 +105,7 @@ def initial_state(scene: Scene) -> np.ndarray:
     )
 
 
-def _braking_poses(path: Polyline, start: float, speed: float, decel: float) -> np.ndarray:
+def _braking_poses(path: Path, start: float, speed: float, decel: float) -> np.ndarray:
     """Poses ``(51, 3)`` decelerating to a stop along ``path`` from arc length ``start``."""
     t = np.arange(NUM_POSES + 1) * DT
     stop_time = max(speed, 0.0) / decel
@@ -123,7 +117,7 @@ def plan_scene(
     scene: Scene, profile: str = "navsim-v1.1", config: PDMClosedConfig | None = None
 ) -> PDMClosedPlan:
     """Plan one scene with PDM-Closed; see the module docstring for the profiles."""
-    _check_profile(profile)
+    check_profile(profile)
     config = config or PDMClosedConfig()
     context = planner_context(scene, config)
     i = scene.current_index

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navsim_lite.geometry.polygons import distance_to_polygon, points_in_polygon
+from navsim_lite.geometry.polylines import Path, polyline_headings
 from navsim_lite.geometry.se2 import wrap_angle
-from navsim_lite.planning.geometry import Polyline, distance_to_polygon, points_in_polygon, polyline_headings
 from navsim_lite.scene.map import Lane, Map, MapLayer, Polygon
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 
@@ -215,13 +216,13 @@ def _dijkstra_lanes(map_: Map, route: Route, start: Lane) -> list[Lane]:
     return [map_.lanes[i] for i in reversed(chain)]
 
 
-def centerline(map_: Map, route: Route, start: Lane) -> Polyline:
+def centerline(map_: Map, route: Route, start: Lane) -> Path:
     """PDM-Closed's centreline: the concatenated centrelines of the Dijkstra lane sequence."""
     lanes = _dijkstra_lanes(map_, route, start)
-    return Polyline.from_points(np.concatenate([lane.centerline for lane in lanes]))
+    return Path.from_points(np.concatenate([lane.centerline for lane in lanes]))
 
 
-def scene_route(scene) -> tuple[Route, Lane, Polyline]:
+def scene_route(scene) -> tuple[Route, Lane, Path]:
     """Corrected route, starting lane and centreline of a `Scene` at its current frame."""
     route = correct_route(scene.map, scene.route_roadblock_ids, scene.current_pose)
     lane = starting_lane(scene.map, route, scene.current_pose, scene.vehicle)

@@ -2,7 +2,7 @@
 batched LQR tracker and the kinematic bicycle model (pdm-score.md §1). Works on plain arrays; never
 imports the metrics."""
 
-from navsim_lite.simulation.profiles import PROFILES, SimulationProfile, get_profile
+from navsim_lite.simulation.profiles import PROFILES, SimulationProfile, check_profile, get_profile
 from navsim_lite.simulation.simulator import simulate
 from navsim_lite.simulation.state import NUM_STATES, StateIndex, initial_state_array
 from navsim_lite.simulation.trajectory import (
@@ -20,6 +20,7 @@ __all__ = [
     "REFERENCE_INTERVAL_S",
     "SimulationProfile",
     "StateIndex",
+    "check_profile",
     "get_profile",
     "global_poses_to_reference",
     "initial_state_array",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from navsim_lite.geometry.se2 import wrap_angle_scalar
 from navsim_lite.simulation.state import StateIndex
 
 MAX_STEERING_ANGLE = np.pi / 3
@@ -35,8 +36,7 @@ def propagate(state, accel_command, steering_rate_command, dt, wheel_base, out):
     new_steering_rate = (filtered - steering) / dt
     out[_X] = state[_X] + speed * np.cos(heading) * dt
     out[_Y] = state[_Y] + speed * np.sin(heading) * dt
-    # wrap_angle's (x + pi) % 2pi - pi (Python's float modulo is numpy's remainder)
-    out[_HEADING] = ((heading + speed * np.tan(steering) / wheel_base * dt) + np.pi) % (2.0 * np.pi) - np.pi
+    out[_HEADING] = wrap_angle_scalar(heading + speed * np.tan(steering) / wheel_base * dt)
     new_speed = speed + new_accel * dt
     out[_VELOCITY_X] = new_speed
     out[_VELOCITY_Y] = 0.0

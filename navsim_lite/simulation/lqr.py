@@ -16,6 +16,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from navsim_lite.geometry.se2 import normalize_angle, normalize_angle_scalar
 from navsim_lite.simulation.profiles import SimulationProfile
 
 DISCRETIZATION_TIME_S = 0.1
@@ -29,11 +30,6 @@ CURVATURE_RATE_PENALTY = 1e-2
 INITIAL_CURVATURE_PENALTY = 1e-10
 STOPPING_GAIN = 0.5
 STOPPING_VELOCITY = 0.2  # m/s
-
-
-def normalize_angle(angle: np.ndarray) -> np.ndarray:
-    """``atan2(sin, cos)``: NAVSIM's angle normalisation in the tracker (not the modulo wrap)."""
-    return np.arctan2(np.sin(angle), np.cos(angle))
 
 
 def _difference_matrix(rows: int, buggy: bool) -> np.ndarray:
@@ -140,11 +136,6 @@ LONGITUDINAL_GAIN = -1 / (_GAIN_B * Q_LONGITUDINAL * _GAIN_B + R_LONGITUDINAL) *
 
 
 @njit(cache=True)
-def _normalize_angle(angle: float) -> float:
-    return np.arctan2(np.sin(angle), np.cos(angle))
-
-
-@njit(cache=True)
 def tracker_command(x, y, heading, velocity, steering, step, reference, velocity_profile, curvature_profile,
                     wheel_base, speeds):  # fmt: skip
     """Acceleration and steering-rate commands of one proposal at simulation step ``step`` from its state,
@@ -162,7 +153,7 @@ def tracker_command(x, y, heading, velocity, steering, step, reference, velocity
     lateral_error = (x - reference[step, 0]) * -np.sin(target_heading) + (y - reference[step, 1]) * np.cos(
         target_heading
     )
-    heading_error = _normalize_angle(heading - target_heading)
+    heading_error = normalize_angle_scalar(heading - target_heading)
     velocity_error = velocity - reference_velocity
     accel = velocity_error * LONGITUDINAL_GAIN
 
@@ -193,7 +184,7 @@ def tracker_command(x, y, heading, velocity, steering, step, reference, velocity
         input_growth += dt
 
     error0 = ((lateral_error + a01 * heading_error) + a02 * steering) + g0
-    error1 = _normalize_angle((heading_error + a12 * steering) + g1)
+    error1 = normalize_angle_scalar((heading_error + a12 * steering) + g1)
     weighted_b0 = b0 * Q_LATERAL[0]
     weighted_b1 = b1 * Q_LATERAL[1]
     denominator = -1.0 / ((weighted_b0 * b0 + weighted_b1 * b1) + R_LATERAL)

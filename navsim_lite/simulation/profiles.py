@@ -1,4 +1,7 @@
-"""Simulation profiles: ``navsim-v1.1`` reproduces the official numerics, ``corrected`` fixes its quirks."""
+"""Scorer profiles: ``navsim-v1.1`` reproduces the official numerics, ``corrected`` fixes its quirks.
+
+`PROFILES` is the one list of profile names: the simulator, the scorer, the metric cache, PDM-Closed and
+the CLI all check names against it (`check_profile`)."""
 
 from __future__ import annotations
 
@@ -27,12 +30,14 @@ PROFILES = {
 }
 
 
+def check_profile(profile: str) -> None:
+    """Refuse a name that is not a scorer profile, with the known names."""
+    if profile not in PROFILES:
+        raise InputError(f"unknown scorer profile {profile!r} (known: {', '.join(PROFILES)})")
+
+
 def get_profile(profile: str | SimulationProfile) -> SimulationProfile:
     if isinstance(profile, SimulationProfile):
         return profile
-    try:
-        return PROFILES[profile]
-    except KeyError:
-        raise InputError(
-            f"unknown simulation profile {profile!r}; choose one of {sorted(PROFILES)}"
-        ) from None
+    check_profile(profile)
+    return PROFILES[profile]

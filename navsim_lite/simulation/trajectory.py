@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
+from navsim_lite.geometry.se2 import wrap_angle_scalar
 from navsim_lite.simulation.profiles import SimulationProfile, get_profile
 
 NUM_REFERENCE_POSES = 41
@@ -65,7 +66,7 @@ def _interpolate_rows(node: np.ndarray, values: np.ndarray, sample: np.ndarray) 
         correction = 0.0
         for j in range(1, num_nodes):
             jump = values[r, j, 2] - values[r, j - 1, 2]
-            wrapped = (jump + np.pi) % (2.0 * np.pi) - np.pi
+            wrapped = wrap_angle_scalar(jump)
             if wrapped == -np.pi and jump > 0:
                 wrapped = np.pi
             step = 0.0 if abs(jump) < np.pi else wrapped - jump
@@ -81,7 +82,7 @@ def _interpolate_rows(node: np.ndarray, values: np.ndarray, sample: np.ndarray) 
             for c in range(3):
                 slope = (unwrapped[hi, c] - unwrapped[lo, c]) / (node[r, hi] - node[r, lo])
                 out[r, t, c] = slope * (sample[r, t] - node[r, lo]) + unwrapped[lo, c]
-            out[r, t, 2] = (out[r, t, 2] + np.pi) % (2.0 * np.pi) - np.pi
+            out[r, t, 2] = wrap_angle_scalar(out[r, t, 2])
     return out
 
 

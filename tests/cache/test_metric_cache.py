@@ -107,5 +107,5 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     _scene_set(tmp_path, num_logs=1)
     assert main(["cache", "build", "--scenes", str(tmp_path), "--split", "nope"]) == 1
     assert "no split 'nope'" in capsys.readouterr().err
-    with pytest.raises(Exception, match="unknown profile"):
+    with pytest.raises(Exception, match="unknown scorer profile"):
         MetricCache(tmp_path, None, profile="v9")

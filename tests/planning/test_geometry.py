@@ -1,14 +1,9 @@
 import numpy as np
 import pytest
 
-from navsim_lite.planning.geometry import (
-    Polyline,
-    box_corners,
-    convex_distance,
-    convex_overlap,
-    distance_to_polygon,
-    points_in_polygon,
-)
+from navsim_lite.geometry.boxes import convex_distance, convex_overlap, corners_of_boxes
+from navsim_lite.geometry.polygons import distance_to_polygon, points_in_polygon
+from navsim_lite.geometry.polylines import Path
 from navsim_lite.scene import Polygon
 
 
@@ -22,8 +17,8 @@ def test_points_in_polygon_with_a_hole():
 
 
 def test_box_overlap_and_distance():
-    a = box_corners(np.array([0.0, 0.0, 0.0, 4.0, 2.0]))
-    b = box_corners(
+    a = corners_of_boxes(np.array([0.0, 0.0, 0.0, 4.0, 2.0]))
+    b = corners_of_boxes(
         np.array(
             [[6.0, 0.0, 0.0, 4.0, 2.0], [3.0, 0.5, np.pi / 4, 2.0, 2.0], [0.0, 5.0, np.pi / 2, 2.0, 2.0]]
         )
@@ -33,7 +28,7 @@ def test_box_overlap_and_distance():
 
 
 def test_polyline_project_interpolate_offset():
-    line = Polyline.from_points(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
+    line = Path.from_points(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
     assert line.length == pytest.approx(20.0)
     np.testing.assert_allclose(
         line.interpolate(np.array([5.0, 15.0, 30.0]))[:, :2], [[5, 0], [10, 5], [10, 10]]

@@ -44,5 +44,5 @@ def test_corrected_profile_brakes_before_a_close_obstacle_and_navsim_does_not():
 
 
 def test_unknown_profile_is_a_clear_error():
-    with pytest.raises(InputError, match="unknown PDM-Closed profile"):
+    with pytest.raises(InputError, match="unknown scorer profile"):
         plan_scene(straight_log().scene(TOKEN), "v3")

@@ -118,7 +118,7 @@ def test_metrics_and_simulation_do_not_import_torch_or_each_other():
     import sys
 
     code = (
-        "import sys, navsim_lite.metrics.scene, navsim_lite.metrics.nc, navsim_lite.simulation; "
+        "import sys, navsim_lite.metrics.pdms, navsim_lite.metrics.epdms, navsim_lite.simulation; "
         "import navsim_lite.scoring; "
         "bad = [m for m in ('torch', 'shapely') if m in sys.modules]; "
         "print(bad)"

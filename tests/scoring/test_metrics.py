@@ -150,8 +150,9 @@ def test_traffic_light_compliance():
 
 
 def test_pdms_and_epdms_aggregation():
-    assert pdms.pdm_score(np.array([1.0]), np.array([1.0]), np.array([0.5]), np.array([1.0]), np.array([1.0]),
-                          np.array([0.0]))[0] == pytest.approx((5 * 0.5 + 5 + 2) / 12)  # fmt: skip
+    v1 = {name: np.array([1.0]) for name in pdms.MULTIPLIERS + tuple(pdms.WEIGHTS)}
+    v1["ego_progress"], v1["driving_direction_compliance"] = np.array([0.5]), np.array([0.0])
+    assert pdms.pdm_score(v1)[0] == pytest.approx((5 * 0.5 + 5 + 2) / 12)
     columns = {name: np.array([1.0, 1.0]) for name in epdms.MULTIPLIERS + tuple(epdms.WEIGHTS)}
     columns["ego_progress"] = np.array([0.5, 0.5])
     columns["extended_comfort"] = np.array([0.0, np.nan])

@@ -8,8 +8,7 @@ import pytest
 
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
-from navsim_lite.metrics.scene import ScoringScene
-from navsim_lite.scoring import score_plans, score_scenes, score_states
+from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR

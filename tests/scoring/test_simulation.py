@@ -92,7 +92,7 @@ def test_corrected_profile_differs_only_slightly():
     fixed = simulate(initial, reference_fix, "corrected")
     difference = np.abs(v11[0, :, :2] - fixed[0, :, :2]).max()
     assert 1e-6 < difference < 1.0  # the jerk penalty now smooths acceleration changes, not magnitudes
-    with pytest.raises(InputError, match="unknown simulation profile"):
+    with pytest.raises(InputError, match="unknown scorer profile"):
         simulate(initial, reference_fix, "navsim-v3")
 
 

@@ -1,151 +1,140 @@
-"""What the scorer needs of one scene (the metric-cache content): map polygons, route, centreline and the
-10 Hz observations of the other road users. Plain numpy; no torch, no agents.
+"""Parity cases (../shared/parity/README.md): reading a case into a `ScoringScene`, scoring it as NAVSIM's
+``pdm_score`` does, and comparing the record with an official ``.out.json``; `score-cases` is their CLI.
 
-`ScoringScene.from_case` reads the parity case format of ../shared/parity/README.md, with either 10 Hz
-``observations`` or 2 Hz ``annotations_2hz`` (interpolated the way NAVSIM's metric cache does it).
+A case holds the ego state, the map polygons, the route and centreline, the other road users as 10 Hz
+``observations`` or 2 Hz ``annotations_2hz`` (interpolated the way NAVSIM's metric cache does it), the
+agent's plan and the PDM-Closed trajectory.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.se2 import rotate_vectors
-from navsim_lite.scene.map import MapLayer, Polygon
+from navsim_lite.geometry.se2 import normalize_angle, rotate_vectors
+from navsim_lite.metrics.comfort import COMFORT_CHECKS
+from navsim_lite.scene.map import Polygon
 from navsim_lite.scene.tracks import TrackType
+from navsim_lite.scoring.driver import scene_initial_state, score_states
+from navsim_lite.scoring.results import V1_COLUMNS, ScoreResult
+from navsim_lite.scoring.scoring_scene import MapPolygons, Observations, ScoringScene
+from navsim_lite.simulation import global_poses_to_reference, plan_to_reference, simulate, validate_plans
+from navsim_lite.simulation.state import STATE_FIELDS
 
 CASE_FORMAT = "navsim-v1.1-pdms-case/1"
+CASE_OUTPUT_FORMAT = "navsim-lite-score-cases/1"
 OBSERVATION_FRAMES = 51  # 10 Hz, 0..5 s (v1.1 cache)
 ANNOTATION_FRAMES = 11  # 2 Hz, 0..5 s
-_MAP_LAYERS = {layer.value for layer in MapLayer}
 
 
-@dataclass(eq=False)
-class MapPolygons:
-    """``K`` map polygons: ids ``(K,)`` str, nuPlan layer names ``(K,)`` str, and the polygons."""
+def scene_from_case(case: dict, source: str = "<case>") -> ScoringScene:
+    """Parse a parity case (``navsim-v1.1-pdms-case/1``); errors name ``source``, the field and value."""
+    return _CaseReader(case, str(source)).scene()
 
-    ids: np.ndarray
-    layers: np.ndarray
-    polygons: list[Polygon]
-    _index: object = field(default=None, repr=False)
 
-    def __post_init__(self):
-        self.ids = np.asarray(self.ids, dtype=object).astype(str)
-        self.layers = np.asarray(self.layers, dtype=object).astype(str)
-        if not len(self.ids) == len(self.layers) == len(self.polygons):
-            raise InputError(
-                f"map: {len(self.ids)} ids, {len(self.layers)} layers and {len(self.polygons)} polygons differ"
+_AREA_NAMES = ("multiple_lanes", "non_drivable_area", "oncoming_traffic")
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _states_dict(states: np.ndarray) -> dict[str, list[float]]:
+    return {name: states[:, i].tolist() for i, name in enumerate(STATE_FIELDS)}
+
+
+def _proposal_block(result: ScoreResult, row: int, reference: np.ndarray) -> dict:
+    metrics = {name: float(getattr(result, name)[row]) for name in V1_COLUMNS}
+    return {
+        "metrics": metrics,
+        "progress_raw_m": float(result.progress_raw_m[row]),
+        "multiplier_product": float(result.no_at_fault_collisions[row] * result.drivable_area_compliance[row]),
+        "time_to_at_fault_collision_s": _finite_or_none(result.time_to_at_fault_collision_s[row]),
+        "time_to_ttc_infraction_s": _finite_or_none(result.time_to_ttc_infraction_s[row]),
+        "comfort_checks": dict(zip(COMFORT_CHECKS, map(bool, result.comfort_checks[row]), strict=True)),
+        "ego_areas": {name: result.ego_areas[row, :, i].tolist() for i, name in enumerate(_AREA_NAMES)},
+        "reference_states": {"x": reference[:, 0].tolist(), "y": reference[:, 1].tolist(), "heading": reference[:, 2].tolist()},
+        "simulated_states": _states_dict(result.simulated_states[row]),
+        "explanations": [e.as_dict() for e in result.explanations[row]],
+    }  # fmt: skip
+
+
+def score_case(case: dict, source: str = "<case>", profile="navsim-v1.1") -> dict:
+    """Score one parity case (../shared/parity/README.md format) as NAVSIM's ``pdm_score`` does: the
+    PDM-Closed trajectory and the agent plan as a batch of two. Returns the output record, with the key
+    names of the official ``.out.json`` (``agent``, ``simulated_states``, ``proposals``)."""
+    scene = scene_from_case(case, source)
+    agent = case.get("agent_trajectory")
+    reference = case.get("pdm_closed_trajectory")
+    for key, value in (("agent_trajectory", agent), ("pdm_closed_trajectory", reference)):
+        if not isinstance(value, dict) or "poses" not in value:
+            raise InputError(f"{source}: {key}: missing or without 'poses'")
+    plan, valid, reasons = validate_plans(agent["poses"], f"{source}: agent_trajectory.poses")
+    if not valid.all():
+        raise InputError(reasons[0])
+    interval = agent.get("interval_length", 0.5)
+    reference_interval = reference.get("interval_length", 0.1)
+    for key, value in (("agent_trajectory", interval), ("pdm_closed_trajectory", reference_interval)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise InputError(f"{source}: {key}.interval_length: must be a positive number, got {value!r}")
+    reference_poses = (
+        np.asarray(reference["poses"], dtype=np.float64) if _numeric(reference["poses"]) else None
+    )
+    if reference_poses is None or reference_poses.ndim != 2 or reference_poses.shape[1] != 3:
+        raise InputError(f"{source}: pdm_closed_trajectory.poses: expected a list of [x, y, heading]")
+    references = np.concatenate(
+        [
+            global_poses_to_reference(reference_poses[None], reference_interval, scene.timestamp_us, profile),
+            plan_to_reference(scene.ego_rear_axle, plan, interval, scene.timestamp_us, profile),
+        ]
+    )
+    states = simulate(scene_initial_state(scene), references, profile)
+    result = score_states(scene, states, profile, semantics="batch", version="v1")
+    agent_block = _proposal_block(result, 1, references[1])
+    return {
+        "format": CASE_OUTPUT_FORMAT,
+        "case": scene.name,
+        "source": str(source),
+        "profile": profile if isinstance(profile, str) else profile.name,
+        "agent": agent_block["metrics"],
+        "simulated_states": agent_block["simulated_states"],
+        "proposals": {"pdm_closed": _proposal_block(result, 0, references[0]), "agent": agent_block},
+    }
+
+
+def _numeric(value) -> bool:
+    try:
+        np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def case_deltas(record: dict, oracle: dict) -> dict[str, float]:
+    """Largest absolute differences between a `score_case` record and an official ``.out.json``: per agent
+    metric, the simulated states (max over fields and steps, metres/radians) and the discrete flags."""
+    deltas = {name: abs(record["agent"][name] - oracle["agent"][name]) for name in V1_COLUMNS}
+    ours = np.array([record["simulated_states"][k] for k in STATE_FIELDS])
+    theirs = np.array([oracle["simulated_states"][k] for k in STATE_FIELDS])
+    deltas["states"] = float(np.abs(ours - theirs).max())
+    mismatched_flags = 0
+    for block in ("pdm_closed", "agent"):
+        mine, official = record["proposals"][block], oracle["proposals"][block]
+        for name in _AREA_NAMES:
+            mismatched_flags += int(
+                np.sum(np.array(mine["ego_areas"][name]) != np.array(official["ego_areas"][name]))
             )
-
-    def __len__(self) -> int:
-        return len(self.ids)
-
-    def __getstate__(self):
-        # The containment index and band structures are caches: rebuilt on demand, never stored.
-        return {k: v for k, v in self.__dict__.items() if k not in ("_index", "_bands")}
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._index = None
-        self._bands = None
-
-    @property
-    def bands(self) -> list:
-        """Per-polygon band structures for the exact containment test (computed once per map)."""
-        if getattr(self, "_bands", None) is None:
-            from navsim_lite.geometry.polygons import polygon_bands
-
-            self._bands = [polygon_bands(p) for p in self.polygons]
-        return self._bands
-
-    @property
-    def index(self):
-        """The (lazily built, cached) strict point-in-polygon index over all polygons."""
-        if self._index is None:
-            from navsim_lite.geometry.polygons import PolygonIndex
-
-            self._index = PolygonIndex(self.polygons)
-        return self._index
-
-    def indices_of(self, layers) -> np.ndarray:
-        names = [layer.value if isinstance(layer, MapLayer) else str(layer) for layer in layers]
-        return np.flatnonzero(np.isin(self.layers, names))
-
-
-@dataclass(eq=False)
-class Observations:
-    """``N`` observed objects over ``F`` 10 Hz frames from t0 (51 frames in v1.1 = 0..5 s).
-
-    tokens ``(N,)`` str; types ``(N,)`` int `TrackType` (of the first sighting); boxes ``(F, N, 6)``
-    (x, y, heading, length, width, height of the global box centre); velocities ``(F, N, 2)`` global;
-    present ``(F, N)`` bool."""
-
-    tokens: np.ndarray
-    types: np.ndarray
-    boxes: np.ndarray
-    velocities: np.ndarray
-    present: np.ndarray
-
-    def __post_init__(self):
-        self.tokens = np.asarray(self.tokens, dtype=object).astype(str).reshape(-1)
-        self.types = np.asarray(self.types, dtype=np.int64).reshape(-1)
-        self.boxes = np.asarray(self.boxes, dtype=np.float64)
-        self.velocities = np.asarray(self.velocities, dtype=np.float64)
-        self.present = np.asarray(self.present, dtype=bool)
-        frames = self.present.shape[0]
-        n = len(self.tokens)
-        if self.boxes.shape != (frames, n, 6) or self.velocities.shape != (frames, n, 2):
-            raise InputError(
-                f"observations: boxes {self.boxes.shape} / velocities {self.velocities.shape} do not match "
-                f"{frames} frames x {n} objects"
-            )
-
-    @property
-    def num_frames(self) -> int:
-        return self.present.shape[0]
-
-    def first_sighting(self) -> np.ndarray:
-        """Frame index ``(N,)`` of each object's first appearance (NAVSIM's "unique object")."""
-        return np.argmax(self.present, axis=0)
-
-    def first_speed(self) -> np.ndarray:
-        """Speed ``(N,)`` of each object at its first sighting, which decides "stopped track"."""
-        first = self.first_sighting()
-        velocity = self.velocities[first, np.arange(len(self.tokens))]
-        return np.hypot(velocity[:, 0], velocity[:, 1])
-
-
-@dataclass(eq=False)
-class HumanHistory:
-    """The logged ego past for v2 history comfort: states ``(H, 11)`` at 0.1 s steps before t0."""
-
-    states: np.ndarray
-
-
-@dataclass(eq=False)
-class ScoringScene:
-    name: str
-    timestamp_us: int
-    ego_rear_axle: np.ndarray  # (3,) global
-    ego_velocity: np.ndarray  # (2,) ego frame
-    ego_acceleration: np.ndarray  # (2,) ego frame
-    map: MapPolygons
-    route_lane_ids: tuple[str, ...]
-    centerline: np.ndarray  # (C, 3) global x, y, heading
-    observations: Observations
-    red_light_lane_ids: list[frozenset[str]] | None = None  # per 10 Hz step (v2 TLC)
-    human_history: HumanHistory | None = None  # v2 HC
-
-    def __getstate__(self):
-        # The scorer caches its packed arrays on the scene (`navsim_lite.scoring`); they are not content.
-        return {k: v for k, v in self.__dict__.items() if not k.startswith("_scoring")}
-
-    @classmethod
-    def from_case(cls, case: dict, source: str = "<case>") -> ScoringScene:
-        """Parse a parity case (``navsim-v1.1-pdms-case/1``); errors name ``source``, the field and value."""
-        return _CaseReader(case, str(source)).scene()
+        mismatched_flags += sum(
+            mine["comfort_checks"][k] != official["comfort_checks"][k] for k in official["comfort_checks"]
+        )
+        for key in ("time_to_at_fault_collision_s", "time_to_ttc_infraction_s"):
+            a, b = mine[key], official[key]
+            mismatched_flags += int((a is None) != (b is None) or (a is not None and abs(a - b) > 1e-9))
+        deltas[f"{block}_progress_raw_m"] = abs(mine["progress_raw_m"] - official["progress_raw_m"])
+        for name in V1_COLUMNS:
+            deltas[f"{block}_{name}"] = abs(mine["metrics"][name] - official["metrics"][name])
+    deltas["flag_mismatches"] = float(mismatched_flags)
+    return deltas
 
 
 def _interp1d_linear(times: np.ndarray, values: np.ndarray, at: float) -> np.ndarray:
@@ -339,9 +328,7 @@ class _CaseReader:
             for f, t in enumerate(step_times):
                 if times[0] <= t <= times[-1]:
                     state = _interp1d_linear(times, values, t)
-                    heading = float(
-                        np.arctan2(np.sin(state[2]), np.cos(state[2]))
-                    )  # NAVSIM's normalize_angle
+                    heading = float(normalize_angle(state[2]))
                     boxes[f, j] = (state[0], state[1], heading, *first_box[3:])
                     velocities[f, j] = state[3:5]
                     present[f, j] = True
