@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import corners_of_boxes
+from navsim_lite.errors import NavsimLiteError
+from navsim_lite.geometry.boxes import corners_of_boxes, ego_box
 from navsim_lite.geometry.se2 import relative_to_absolute
 from navsim_lite.scene import Scene
 
@@ -20,18 +21,17 @@ def _closed(corners: np.ndarray) -> np.ndarray:
     return np.concatenate([corners, corners[..., :1, :]], axis=-2)
 
 
-def _ego_box(scene: Scene, pose: np.ndarray) -> np.ndarray:
-    v = scene.vehicle
-    centre = pose[:2] + v.rear_axle_to_center * np.array([np.cos(pose[2]), np.sin(pose[2])])
-    return np.array([centre[0], centre[1], pose[2], v.length, v.width])
-
-
 def record_token(
     scene: Scene, plans: Mapping[str, np.ndarray], path: Path, application_id: str = "navsim-lite"
 ) -> Path:
     """Write ``path`` (.rrd): static map, per-tick boxes on the ``time`` timeline (seconds from the
     current frame), the human future and each plan ``(N, 3)`` (ego frame) in the global frame."""
-    import rerun as rr
+    try:
+        import rerun as rr
+    except ImportError:
+        raise NavsimLiteError(
+            "rerun recordings need the optional rerun-sdk: pip install 'navsim-lite[recording]'"
+        ) from None
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -85,7 +85,7 @@ def record_token(
                 labels=[str(t) for t in scene.tracks.tokens[present]],
             ),
         )
-        ego = corners_of_boxes(_ego_box(scene, scene.ego.poses[index]))
+        ego = corners_of_boxes(ego_box(scene.ego.poses[index], scene.vehicle))
         stream.log("ego", rr.LineStrips2D([_closed(ego)], radii=0.08, colors=(220, 0, 0)))
     stream.flush()
     return path

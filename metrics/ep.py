@@ -67,6 +67,9 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     """EP ``(R,)`` from the centreline progress of the ego centre; details: the raw progress (metres)."""
     measures = rows.pack.centerlines.project(rows.centres[:, [0, -1]], rows.row_scene)
     progress = raw_progress(measures[:, 0], measures[:, 1])
+    missing = [name for name in rows.multipliers if name not in terms]
+    if missing:
+        raise ValueError(f"EP is masked by {missing}: list those metrics before ep in the formula's METRICS")
     first, *others = rows.multipliers
     multiplier = terms[first].values
     for name in others:

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# Two angle wraps, each as a numpy function and its compiled scalar twin (same arithmetic, tested equal):
-# nuPlan's ``principal_value`` (a modulo, result in [-pi, pi)) and NAVSIM's ``normalize_angle`` (arctan2
-# of sine and cosine, result in [-pi, pi]). They differ in the last bits, so each caller keeps the one
-# the official code uses at that place.
+# Two angle wraps, each as a numpy function and its compiled scalar twin (same expression, tested):
+# nuPlan's ``principal_value`` (a modulo, result in [-pi, pi)), whose twins agree bit for bit, and NAVSIM's
+# ``normalize_angle`` (arctan2 of sine and cosine, result in [-pi, pi]), whose twins agree to 1 ulp only
+# (numpy's vectorised sin/cos round differently from the libm calls numba makes). The two wraps differ in
+# the last bits too, so each caller keeps the one, and the twin, it used when parity was established.
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:

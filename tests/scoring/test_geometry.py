@@ -153,3 +153,26 @@ def test_boxes_touch_polygon_without_a_corner_inside():
         False,
     ]  # the first box straddles the strip: no corner in it
     assert boxes_touch_polygon(boxes, strip.edges[0], corners_inside).tolist() == [True, False, True]
+
+
+def test_each_angle_wrap_and_its_compiled_twin_agree():
+    from navsim_lite.geometry.se2 import (
+        normalize_angle,
+        normalize_angle_scalar,
+        wrap_angle,
+        wrap_angle_scalar,
+    )
+
+    rng = np.random.default_rng(3)
+    angles = np.concatenate(
+        [
+            rng.uniform(-20.0, 20.0, 2000),
+            [0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, 1e-300, -1e-17],
+        ]
+    )
+    compiled = np.array([wrap_angle_scalar(float(a)) for a in angles])
+    np.testing.assert_array_equal(compiled, wrap_angle(angles))  # bit for bit
+    # numpy's vectorised sin/cos and numba's libm calls may round differently: 1 ulp at most
+    compiled = np.array([normalize_angle_scalar(float(a)) for a in angles])
+    np.testing.assert_array_max_ulp(compiled, normalize_angle(angles), maxulp=1)
+    assert wrap_angle(np.pi) == -np.pi and normalize_angle(np.pi) == np.pi  # [-pi, pi) vs [-pi, pi]
