@@ -39,9 +39,13 @@ def _load_class(name: str, path: str):
     module, _, qualname = name.partition(":")
     if not module.startswith("navsim_lite."):
         raise CacheFileError(f"{path}: refuses to rebuild class {name!r} (not part of navsim_lite)")
-    obj = importlib.import_module(module)
-    for part in qualname.split("."):
-        obj = getattr(obj, part)
+    try:
+        obj = importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError):
+        # written by an older navsim-lite whose class has moved: the caller rebuilds the entry
+        raise CacheFileError(f"{path}: class {name!r} no longer exists") from None
     return obj
 
 

@@ -53,3 +53,22 @@ def test_same_record_same_bytes(tmp_path):
     save_record(tmp_path / "one.npz", record, {"key": "k"})
     save_record(tmp_path / "two.npz", record, {"key": "k"})
     assert (tmp_path / "one.npz").read_bytes() == (tmp_path / "two.npz").read_bytes()
+
+
+def test_a_class_that_has_moved_since_the_entry_was_written_is_a_cache_file_error(tmp_path):
+    path = tmp_path / "entry.npz"
+    frames = ObjectFrames(
+        ["a"], np.array([1]), np.zeros((1, 1, 6)), np.zeros((1, 1, 2)), np.ones((1, 1), bool)
+    )
+    save_record(path, {"frames": frames}, {})
+    # rewrite the layout as an older version wrote it, before ScoringScene left navsim_lite.metrics.scene
+    with np.load(path) as archive:
+        arrays = dict(archive)
+    arrays["__meta__"] = np.array(
+        str(arrays["__meta__"]).replace(
+            "navsim_lite.planning.forecasts:ObjectFrames", "navsim_lite.metrics.scene:ScoringScene"
+        )
+    )
+    np.savez(path, **arrays)
+    with pytest.raises(CacheFileError, match="no longer exists"):
+        load_record(path)
