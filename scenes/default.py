@@ -18,12 +18,13 @@ def cache_dir() -> Path:
 
 def default_scene_dir(workers: int = 1) -> Path:
     """The default scene set (generated on first call, then reused); its split is ``mini``."""
-    from navsim_lite.scenes.splits import generate_split
-    from navsim_lite.scenes.synthetic.generator import GENERATOR_VERSION
+    from navsim_lite.scenes.synthetic.version import GENERATOR_VERSION
 
     target = cache_dir() / f"default-scenes-v{GENERATOR_VERSION}"
     if (target / "index.json").is_file():
         return target
+    from navsim_lite.scenes.splits import generate_split
+
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".default-scenes-", dir=target.parent))
     try:

@@ -18,9 +18,9 @@ from navsim_lite.scenes.synthetic.jaywalker import maybe_add_jaywalker
 from navsim_lite.scenes.synthetic.network_map import sumo_to_map
 from navsim_lite.scenes.synthetic.town import build_network, design_town
 from navsim_lite.scenes.synthetic.traffic import DriverStyle, simulate
+from navsim_lite.scenes.synthetic.version import GENERATOR_VERSION
 
 GENERATOR = "navsim_lite.scenes.synthetic"
-GENERATOR_VERSION = "2"  # 2: no vehicle pops into existence near the ego
 LOG_TICKS = 200  # 20 s at 10 Hz
 TAIL_TICKS = 80  # simulated after the log so that commands near its end see the road ahead
 TRACK_RADIUS_M = 80.0  # objects that come this close to the ego at some tick are logged

@@ -1,0 +1,4 @@
+"""The synthetic generator's version, in a module of its own: the bundled scenes' folder is named after it,
+and finding that folder must not import the generator (SUMO, scipy, numba: about 2 s)."""
+
+GENERATOR_VERSION = "2"  # 2: no vehicle pops into existence near the ego
