@@ -51,7 +51,12 @@ def eval_command(
         "--cache",
         help="metric cache folder, built on demand (default: $NAVSIM_LITE_CACHE/metric_cache)",
     ),
-    profile: str = typer.Option("navsim-v1.1", "--profile", help="scorer profile"),
+    profile: str = typer.Option(
+        "navsim-v1.1",
+        "--profile",
+        help="navsim-v1.1 (PDMS, official numerics), corrected (PDMS, the simulator's quirks fixed) or "
+        "navsim-v2 (EPDMS: + traffic lights, lane keeping, history and extended comfort, human filter)",
+    ),
     chunk_size: int = typer.Option(
         16, "--chunk-size", min=1, help="tokens per agent batch and per part file"
     ),
@@ -66,7 +71,7 @@ def eval_command(
 ) -> None:
     """Score an agent on every token of a scene folder: writes scores.csv and summary.json."""
     from navsim_lite.evaluation import EvaluationConfig, evaluate
-    from navsim_lite.evaluation.scoring import default_scorer_factory
+    from navsim_lite.evaluation.scoring import default_scorer_factory, scoring_profile
     from navsim_lite.evaluation.sources import SceneDirSource
     from navsim_lite.registry import describe_agents
 
@@ -76,7 +81,9 @@ def eval_command(
         return
     spec = _agent_spec(agent, overrides, checkpoint, feature_cache)
     spec.config()  # an unknown agent or a bad --set fails here, before scenes are opened
+    scoring_profile(profile)  # and an unknown profile
     source = SceneDirSource(scenes, split)
+    source.resolved_split()  # a split the folder does not have fails before any work
     out_dir = out if out is not None else _default_out("eval", agent)
     config = EvaluationConfig(
         agent=spec,
@@ -92,11 +99,30 @@ def eval_command(
         limit=limit,
     )
     summary = evaluate(config)
-    metrics = summary["metrics"]
-    pdms = metrics["pdms"]
-    typer.echo(
-        f"{summary['agent']}: PDMS {'n/a' if pdms is None else f'{pdms:.4f}'} over "
-        f"{summary['num_scenes'] - summary['num_failed']}/{summary['num_scenes']} valid tokens -> {out_dir}"
+    typer.echo(eval_result_lines(summary, source.token_selection(), out_dir))
+
+
+def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str:
+    """What eval prints at the end: the score and its sub-scores, which tokens and how many, the files."""
+    from navsim_lite.evaluation import results
+
+    def number(value) -> str:
+        return "n/a" if value is None else f"{value:.4f}"
+
+    metrics = dict(summary["metrics"])
+    score_name = "epdms" if "epdms" in metrics else "pdms"
+    score = metrics.pop(score_name)
+    valid = summary["num_scenes"] - summary["num_failed"]
+    failed = f", {summary['num_failed']} failed" if summary["num_failed"] else ""
+    return "\n".join(
+        [
+            f"{summary['agent']}: {score_name.upper()} {number(score)} on {token_selection} of "
+            f"{summary['scenes']}: {valid} of {summary['num_scenes']} tokens scored{failed}",
+            "  "
+            + "  ".join(f"{results.SHORT_NAMES[name]} {number(value)}" for name, value in metrics.items()),
+            f"  {results.SCORES_FILE:<13}{out_dir / results.SCORES_FILE}",
+            f"  {results.SUMMARY_FILE:<13}{out_dir / results.SUMMARY_FILE}",
+        ]
     )
 
 
@@ -193,10 +219,7 @@ def _val_source(scenes: Path | None, train_source, val_split: str | None):
         if val_split.lower() == "none":
             return None
         source = SceneDirSource(scenes, val_split)
-        if source.resolved_split() is None:
-            from navsim_lite.errors import InputError
-
-            raise InputError(f"--val-split {val_split!r}: {source.scene_dir} has no split index")
+        source.resolved_split()  # a folder without that split fails here
         return source
     from navsim_lite.io import SceneSet
 

@@ -60,20 +60,33 @@ class SceneDirSource:
         return self._scene_set
 
     def resolved_split(self) -> str | None:
-        """The split whose tokens are evaluated: ``split`` where the folder has that split (an error where
-        it has others), None (every token) where it has no index. Without ``split``: ``test``, or the
-        bundled scenes' own split."""
+        """The split whose tokens are evaluated: ``split``, which the folder's index must have; without
+        ``split``: ``test``, or the bundled scenes' own split, or None (every token) where the folder has
+        no index. A folder whose index has neither and no ``split`` asked is an error, so that a run never
+        silently scores a mix of splits."""
         splits = list(self._set().splits())
-        if not splits:
-            return None
         if self.split is not None:
+            if not splits:
+                raise InputError(
+                    f"--split {self.split!r}: {self.scene_dir} has no split index (index.json); "
+                    "leave --split out to score every token"
+                )
             if self.split not in splits:
                 raise InputError(f"--split {self.split!r}: {self.scene_dir} has splits {', '.join(splits)}")
             return self.split
+        if not splits:
+            return None
         for default in (DEFAULT_SPLIT, *([] if self.root is not None else [_bundled_split()])):
             if default in splits:
                 return default
-        return None
+        raise InputError(
+            f"{self.scene_dir} has no {DEFAULT_SPLIT!r} split: choose one of {', '.join(splits)} with --split"
+        )
+
+    def token_selection(self) -> str:
+        """Which tokens `tokens` gives, in words: ``split NAME`` or every token of an unindexed folder."""
+        split = self.resolved_split()
+        return f"split {split}" if split is not None else "every token (the folder has no split index)"
 
     def tokens(self) -> list[str]:
         return sorted(self._set().tokens(self.resolved_split()))
