@@ -7,17 +7,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from navsim_lite.evaluation.results import SUB_SCORES
-
-SHORT_NAMES = {
-    "no_at_fault_collisions": "NC",
-    "drivable_area_compliance": "DAC",
-    "driving_direction_compliance": "DDC",
-    "time_to_collision_within_bound": "TTC",
-    "ego_progress": "EP",
-    "comfort": "C",
-    "pdms": "PDMS",
-}
+from navsim_lite.evaluation.results import SHORT_NAMES, SUB_SCORES
 
 
 def _png(figure) -> bytes:

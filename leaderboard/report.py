@@ -10,7 +10,7 @@ import html
 from collections.abc import Sequence
 from pathlib import Path
 
-from navsim_lite.evaluation.results import SUB_SCORES, atomic_write_text
+from navsim_lite.evaluation.results import SHORT_NAMES, SUB_SCORES, atomic_write_text
 from navsim_lite.leaderboard import plots
 from navsim_lite.leaderboard.store import RunResult
 
@@ -68,7 +68,7 @@ def _mode_cell(name: str, modes: dict | None) -> str:
 
 
 def _summary_table(runs: Sequence[RunResult], labels: Sequence[str]) -> str:
-    head = "".join(f"<th>{_e(plots.SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
+    head = "".join(f"<th>{_e(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
     with_modes = any(run.summary.get("modes") for run in runs)
     head += "".join(f"<th>{_e(MODE_HEADERS[n])}</th>" for n in MODE_METRICS) if with_modes else ""
     lines = [
@@ -106,7 +106,7 @@ def _version_warning(runs: Sequence[RunResult]) -> str:
 
 
 def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str]) -> str:
-    head = "".join(f"<th>{_e(plots.SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
+    head = "".join(f"<th>{_e(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
     rows = []
     scores = []
     for run, label in zip(runs, labels, strict=True):

@@ -17,7 +17,6 @@ from typing import Any
 
 from navsim_lite.errors import InputError
 from navsim_lite.evaluation import results, statistics
-from navsim_lite.leaderboard.plots import SHORT_NAMES
 from navsim_lite.leaderboard.report import MODE_HEADERS, MODE_METRICS, run_labels
 from navsim_lite.leaderboard.store import RunResult
 
@@ -217,7 +216,12 @@ def _markdown_table(header: Sequence[str], align: Sequence[str], lines: Sequence
 def render_markdown(table: dict[str, Any], paired: dict[str, Any] | None = None) -> str:
     grouped = table["seeds_group_by"] is not None
     with_modes = any(row["modes"] is not None for row in table["rows"])
-    header = ["agent", *(["seeds"] if grouped else []), "tokens", *(SHORT_NAMES[n] for n in TABLE_METRICS)]
+    header = [
+        "agent",
+        *(["seeds"] if grouped else []),
+        "tokens",
+        *(results.SHORT_NAMES[n] for n in TABLE_METRICS),
+    ]
     header += [MODE_HEADERS[n] for n in MODE_METRICS] if with_modes else []
     lines = []
     for row in table["rows"]:

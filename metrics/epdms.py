@@ -5,6 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
+# NAVSIM v2's result columns, in its order (the score, EPDMS, follows them as ``score``)
+COLUMNS = (
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "driving_direction_compliance",
+    "traffic_light_compliance",
+    "ego_progress",
+    "time_to_collision_within_bound",
+    "lane_keeping",
+    "history_comfort",
+    "extended_comfort",
+)
 MULTIPLIERS = ("no_at_fault_collisions", "drivable_area_compliance", "driving_direction_compliance",
                "traffic_light_compliance")  # fmt: skip
 WEIGHTS = {

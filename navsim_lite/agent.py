@@ -292,7 +292,9 @@ class Agent:
             self.model.load_state_dict(payload["state_dict"])
         except RuntimeError as error:
             hint = _configuration_hint(payload.get("config"), self.config)
-            raise InputError(f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}") from None
+            raise InputError(
+                f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}"
+            ) from None
 
 
 def _configuration_hint(saved: Any, config: AgentConfig) -> str:

@@ -47,6 +47,7 @@ from navsim_lite.metrics.ego_area import (
     ego_area_flags,
     outside_corners,
 )
+from navsim_lite.metrics.epdms import COLUMNS as EPDMS_COLUMNS
 from navsim_lite.metrics.epdms import epdms as epdms_score
 from navsim_lite.metrics.epdms import human_penalty_filter
 from navsim_lite.metrics.pdms import pdm_score
@@ -76,18 +77,7 @@ V1_COLUMNS = (
     "driving_direction_compliance",
     "score",
 )
-V2_COLUMNS = (
-    "no_at_fault_collisions",
-    "drivable_area_compliance",
-    "driving_direction_compliance",
-    "traffic_light_compliance",
-    "ego_progress",
-    "time_to_collision_within_bound",
-    "lane_keeping",
-    "history_comfort",
-    "extended_comfort",
-    "score",
-)
+V2_COLUMNS = (*EPDMS_COLUMNS, "score")
 
 
 @dataclass(frozen=True)

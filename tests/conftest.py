@@ -21,3 +21,20 @@ def shared_dir() -> Path:
     if not SHARED_DIR.is_dir():
         pytest.skip(f"../shared not found at {SHARED_DIR} (set NAVSIM_LITE_SHARED to its location)")
     return SHARED_DIR
+
+
+@pytest.fixture(scope="session")
+def bundled_scenes(tmp_path_factory) -> Path:
+    """The first log of the bundled default scenes (split ``mini``, generated with the bundled seeds):
+    what a new user evaluates on, in a fifth of the time."""
+    from navsim_lite.scenes.default import DEFAULT_SPLIT
+    from navsim_lite.scenes.splits import generate_split
+
+    out = tmp_path_factory.mktemp("bundled")
+    assert not [r.error for r in generate_split(DEFAULT_SPLIT, out, num_logs=1) if r.error]
+    return out
+
+
+@pytest.fixture(scope="session")
+def bundled_metric_cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("bundled_metric_cache")

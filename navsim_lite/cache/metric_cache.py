@@ -83,18 +83,31 @@ class CacheEntry:
     scoring_scene: object  # navsim_lite.metrics.scene.ScoringScene
     reference_poses: np.ndarray  # (51, 3) global PDM-Closed poses at 0, 0.1 .. 5.0 s
 
-    def score(self, plan_local: np.ndarray, interval_s: float = 0.5, explain: bool = True):
+    def score(
+        self,
+        plan_local: np.ndarray,
+        interval_s: float = 0.5,
+        explain: bool = True,
+        version: str = "v1",
+        human: dict[str, float] | None = None,
+        alone: bool = False,
+    ):
         """Score plans ``(N, 3)`` or ``(P, N, 3)`` (rear axle, current ego frame, at ``interval_s``
         steps) against the cached reference; returns the scorer's `ScoreResult` (without explanations when
-        ``explain`` is False)."""
+        ``explain`` is False). ``version`` "v2" scores EPDMS, with ``human`` the penalty filter's human
+        sub-scores; ``alone`` scores the plans by themselves (EP normalised over them, no reference), as
+        v2 scores the human."""
         from navsim_lite.scoring import score_plans
 
         return score_plans(
             self.scoring_scene,
             plan_local,
             interval_s,
-            reference_poses_global=self.reference_poses,
+            reference_poses_global=None if alone else self.reference_poses,
             profile=self.profile,
+            version=version,
+            semantics="batch" if alone else "candidate",
+            human=human,
             explain=explain,
         )
 

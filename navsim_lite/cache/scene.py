@@ -42,9 +42,67 @@ def ground_truth_objects(scene: Scene, num_steps: int = HORIZON_STEPS) -> Object
 
 def scoring_scene_from_scene(scene: Scene):
     """The scorer's `ScoringScene` of ``scene`` with its logged future objects; route lanes and
-    centreline are PDM-Closed's (pdm-score.md §2.2)."""
+    centreline are PDM-Closed's (pdm-score.md §2.2). It also carries what only EPDMS reads: the on-route
+    red lane connectors per 10 Hz step (TLC) and the logged ego past (HC)."""
+    from navsim_lite.metrics.scene import HumanHistory
+
     route, _, line = scene_route(scene)
-    return build_scoring_scene(scene, route, line, ground_truth_objects(scene))
+    scoring_scene = build_scoring_scene(scene, route, line, ground_truth_objects(scene))
+    scoring_scene.red_light_lane_ids = red_light_lane_ids(scene, route.lane_ids)
+    scoring_scene.human_history = HumanHistory(human_history_states(scene))
+    return scoring_scene
+
+
+def red_light_lane_ids(
+    scene: Scene, route_lane_ids: tuple[str, ...], num_steps: int = HORIZON_STEPS
+) -> list[frozenset[str]]:
+    """Per step 0..``num_steps`` from the current frame, the on-route lane connectors whose light is RED
+    (pdm-score.md §2.3, v2: NAVSIM adds them as ``red_light_<id>`` polygons)."""
+    from navsim_lite.scene.ego import TrafficLightStatus
+    from navsim_lite.scene.map import MapLayer
+
+    lights = scene.traffic_lights
+    signalled = [
+        (lane.id, lane.traffic_light_id)
+        for lane in (scene.map.lanes[i] for i in route_lane_ids)
+        if lane.layer == MapLayer.LANE_CONNECTOR and lane.traffic_light_id is not None
+    ]
+    last = min(scene.current_index + num_steps, len(lights.states) - 1)
+    return [
+        frozenset(lane for lane, light in signalled if lights.status(tick, light) == TrafficLightStatus.RED)
+        for tick in range(scene.current_index, last + 1)
+    ]
+
+
+def human_history_states(scene: Scene) -> np.ndarray:
+    """NAVSIM v2's logged past for HC (pdm-score.md §3.7): the 2 Hz history frames (-1.5 .. 0 s)
+    interpolated linearly at ``arange(-1.5, 0, 0.1)[:-1]`` (-1.5 .. -0.2 s, 14 states of 11 entries).
+    Steering rate and yaw acceleration are not logged and stay 0."""
+    from navsim_lite.scene.log import FRAME_STRIDE, HISTORY_TICKS
+    from navsim_lite.simulation.state import NUM_STATES, StateIndex
+
+    frames = np.arange(scene.current_index - HISTORY_TICKS, scene.current_index + 1, FRAME_STRIDE)
+    if frames[0] < 0:
+        return np.zeros((0, NUM_STATES))
+    ego = scene.ego
+    frame_times = (scene.timestamps_us[frames] - scene.timestamps_us[scene.current_index]) * 1e-6
+    times = np.arange(frame_times[0], frame_times[-1], 0.1)[:-1]
+    fields = {
+        StateIndex.X: ego.x,
+        StateIndex.Y: ego.y,
+        StateIndex.HEADING: np.unwrap(ego.heading[frames]),
+        StateIndex.VELOCITY_X: ego.vx,
+        StateIndex.VELOCITY_Y: ego.vy,
+        StateIndex.ACCELERATION_X: ego.ax,
+        StateIndex.ACCELERATION_Y: ego.ay,
+        StateIndex.STEERING_ANGLE: ego.steering,
+        StateIndex.ANGULAR_VELOCITY: ego.yaw_rate,
+    }
+    states = np.zeros((len(times), NUM_STATES))
+    for index, values in fields.items():
+        at_frames = values if index == StateIndex.HEADING else values[frames]
+        states[:, index] = np.interp(times, frame_times, at_frames)
+    return states
 
 
 def _update(digest, *arrays) -> None:

@@ -1,7 +1,8 @@
 """Dataclasses of arrays to and from a flat ``.npz`` (``allow_pickle=False``), written atomically.
 
 Arrays are stored as they are; scalars, strings and tuples of strings go into one JSON record;
-nested dataclasses recurse (fields starting with ``_`` are derived caches and are skipped); lists of `Polygon` are flattened to vertex and ring-offset arrays. The
+nested dataclasses recurse (fields starting with ``_`` are derived caches and are skipped); lists of `Polygon` are flattened to vertex and ring-offset arrays; lists of frozensets of strings
+(per-step red lanes) go into the JSON record as sorted lists. The
 classes to rebuild are recorded by name and must live in ``navsim_lite``: loading never runs
 arbitrary code and never unpickles.
 """
@@ -81,6 +82,8 @@ def _encode(value: Any, key: str, arrays: dict) -> Any:
         return {"kind": "dataclass", "class": _class_name(value), "fields": fields}
     if isinstance(value, (list, tuple)) and value and all(isinstance(v, Polygon) for v in value):
         return _flatten_polygons(list(value), key, arrays)
+    if isinstance(value, list) and value and all(isinstance(v, frozenset) for v in value):
+        return {"kind": "sets", "value": [sorted(_plain(item, key) for item in v) for v in value]}
     if isinstance(value, (list, tuple)):
         return {
             "kind": "tuple" if isinstance(value, tuple) else "list",
@@ -110,6 +113,8 @@ def _decode(spec: dict, key: str, arrays, path: str) -> Any:
         return tuple(spec["value"])
     if kind == "list":
         return list(spec["value"])
+    if kind == "sets":
+        return [frozenset(items) for items in spec["value"]]
     return spec["value"]
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from navsim_lite.errors import InputError
 from navsim_lite.evaluation import plan_metrics, statistics
+from navsim_lite.metrics.epdms import COLUMNS as EPDMS_COLUMNS
 
 # NAVSIM v1.1's CSV columns (pdm-score.md §5.1); DDC is reported with weight 0 in PDMS.
 SUB_SCORES = (
@@ -32,6 +33,23 @@ SUB_SCORES = (
     "comfort",
 )
 SCORE_COLUMNS = ("token", "valid", *SUB_SCORES, "score")
+# NAVSIM v2's columns (``eval --profile navsim-v2``), where ``score`` is EPDMS
+V2_SUB_SCORES = EPDMS_COLUMNS
+V2_SCORE_COLUMNS = ("token", "valid", *V2_SUB_SCORES, "score")
+SHORT_NAMES = {  # NAVSIM's abbreviations, for tables and result lines
+    "no_at_fault_collisions": "NC",
+    "drivable_area_compliance": "DAC",
+    "driving_direction_compliance": "DDC",
+    "traffic_light_compliance": "TLC",
+    "time_to_collision_within_bound": "TTC",
+    "ego_progress": "EP",
+    "comfort": "C",
+    "lane_keeping": "LK",
+    "history_comfort": "HC",
+    "extended_comfort": "EC",
+    "pdms": "PDMS",
+    "epdms": "EPDMS",
+}
 ERROR_COLUMN = "error"  # why a row is invalid ("" when valid)
 
 SCORES_FILE = "scores.csv"
@@ -96,10 +114,25 @@ def read_plans(path: Path) -> dict[str, np.ndarray]:
 
 
 def invalid_row(token: str, message: str) -> dict[str, Any]:
-    row: dict[str, Any] = {"token": token, "valid": False}
-    row.update({name: None for name in (*SUB_SCORES, "score")})
-    row[ERROR_COLUMN] = message
-    return row
+    """A token that has no scores (its sub-score cells are written as ``nan``, whichever the profile)."""
+    return {"token": token, "valid": False, "score": None, ERROR_COLUMN: message}
+
+
+def is_v2(rows: Iterable[Mapping[str, Any]]) -> bool:
+    """Whether the rows are EPDMS rows (NAVSIM v2's columns): only v2 scores traffic lights."""
+    return any("traffic_light_compliance" in row for row in rows)
+
+
+def score_columns(rows: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    return V2_SCORE_COLUMNS if is_v2(rows) else SCORE_COLUMNS
+
+
+def metric_columns(rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
+    """Summary name -> scores.csv column: the sub-scores, and ``pdms`` (v1.1) or ``epdms`` (v2) for
+    ``score``."""
+    if is_v2(rows):
+        return {**{name: name for name in V2_SUB_SCORES}, "epdms": "score"}
+    return METRIC_COLUMNS
 
 
 def _cell(value: Any) -> str:
@@ -115,12 +148,13 @@ def _cell(value: Any) -> str:
 def column_order(rows: Iterable[Mapping[str, Any]]) -> list[str]:
     """NAVSIM's columns first, then the scorer's explanation columns in order of first appearance, then
     ``error``."""
+    leading = score_columns(rows)
     extra: dict[str, None] = {}
     for row in rows:
         for key in row:
-            if key not in SCORE_COLUMNS and key != ERROR_COLUMN:
+            if key not in leading and key != ERROR_COLUMN:
                 extra.setdefault(key, None)
-    return [*SCORE_COLUMNS, *extra, ERROR_COLUMN]
+    return [*leading, *extra, ERROR_COLUMN]
 
 
 def scores_csv(rows: Sequence[Mapping[str, Any]]) -> str:
@@ -142,7 +176,9 @@ def read_scores_csv(path: Path) -> list[dict[str, Any]]:
         raise InputError(f"{path}: no such results file")
     with path.open(newline="", encoding="utf-8") as handle:
         reader = csv.DictReader(handle)
-        missing = [c for c in SCORE_COLUMNS if c not in (reader.fieldnames or [])]
+        header = reader.fieldnames or []
+        required = V2_SCORE_COLUMNS if "traffic_light_compliance" in header else SCORE_COLUMNS
+        missing = [c for c in required if c not in header]
         if missing:
             raise InputError(f"{path}: column {missing[0]!r} is missing (not a navsim-lite scores.csv?)")
         rows = []
@@ -187,10 +223,11 @@ METRIC_COLUMNS = {**{name: name for name in SUB_SCORES}, "pdms": "score"}  # sum
 
 
 def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """``num_scenes``, ``num_failed``, ``metrics``: the mean of each sub-score and ``pdms``, the mean
-    per-token score (not the score of the mean sub-scores, navsim#116), and ``confidence_intervals`` of
-    those means; ``l2_m`` where the plans have L2 columns, ``modes`` where the agent has several."""
-    metrics = {name: mean_of_valid(rows, column) for name, column in METRIC_COLUMNS.items()}
+    """``num_scenes``, ``num_failed``, ``metrics``: the mean of each sub-score and ``pdms`` (``epdms`` for
+    v2 rows), the mean per-token score (not the score of the mean sub-scores, navsim#116), and
+    ``confidence_intervals`` of those means; ``l2_m`` where the plans have L2 columns, ``modes`` where the
+    agent has several."""
+    metrics = {name: mean_of_valid(rows, column) for name, column in metric_columns(rows).items()}
     summary: dict[str, Any] = {
         "num_scenes": len(rows),
         "num_failed": sum(1 for r in rows if not r.get("valid")),
@@ -211,7 +248,7 @@ def confidence_intervals(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     bootstrap's settings (`navsim_lite.evaluation.statistics`)."""
     intervals = {
         name: statistics.bootstrap_interval(valid_values(rows, column))
-        for name, column in METRIC_COLUMNS.items()
+        for name, column in metric_columns(rows).items()
     }
     return {
         **statistics.bootstrap_settings(),

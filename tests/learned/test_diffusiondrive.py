@@ -247,6 +247,7 @@ def test_a_checkpoint_of_another_configuration_is_refused_with_the_options_that_
         DiffusionDriveAgent(tiny_config()).initialize(path)
     DiffusionDriveAgent(tiny_config(num_anchors=10, bev_grid_sampling=False)).initialize(path)
 
+
 def test_compute_trajectory_on_a_generated_log_returns_20_scored_modes():
     from navsim_lite.sensors import register_log
     from tests.evaluation.helpers import straight_log
