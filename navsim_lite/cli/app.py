@@ -10,6 +10,8 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
+    # click's plain help: typer's rich panels label every flag (--resume, --help) with a type "<bool>"
+    rich_markup_mode=None,
 )
 scenes_app = typer.Typer(help="Generate, import, inspect and render scene logs.", no_args_is_help=True)
 cache_app = typer.Typer(help="Build and inspect the metric cache.", no_args_is_help=True)

@@ -1,6 +1,7 @@
-"""Fast feedback: building the CLI (what ``navsim-lite --help`` and every usage error pay for) imports no
-heavy library, and finding the bundled scenes (what an early input error on them pays for) does not
-import the scene generator. Checked in a fresh interpreter, where nothing was imported before."""
+"""Fast, clean feedback: building the CLI (what ``navsim-lite --help`` and every usage error pay for)
+imports no heavy library, and finding the bundled scenes (what an early input error on them pays for)
+does not import the scene generator, checked in a fresh interpreter, where nothing was imported before;
+help labels flags with no type."""
 
 from __future__ import annotations
 
@@ -37,3 +38,12 @@ def test_finding_the_bundled_scenes_does_not_import_the_generator(bundled_scenes
     env = {**os.environ, "NAVSIM_LITE_CACHE": str(tmp_path)}
     modules = _imported("from navsim_lite.scenes.default import default_scene_dir\ndefault_scene_dir()", env)
     assert "navsim_lite.scenes.synthetic.generator" not in modules and _heavy(modules) == []
+
+
+def test_help_labels_no_flag_with_a_type(capsys):
+    from navsim_lite.cli import main
+
+    assert main(["eval", "--help"]) == 0
+    help_text = capsys.readouterr().out
+    assert "--resume" in help_text and "--progress / --no-progress" in help_text
+    assert "<bool>" not in help_text and "--agent <str>" in help_text
