@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -262,23 +261,18 @@ def _read_cached(path: Path, tick: int, time_us: int, camera: bool, lidar: bool)
 
 
 def _write_cached(path: Path, frame: SensorFrame) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            np.savez_compressed(
-                stream,
-                image=frame.camera.image,
-                depth=frame.camera.depth,
-                labels=frame.camera.labels,
-                xyz=frame.lidar.xyz,
-                intensity=frame.lidar.intensity,
-                ring=frame.lidar.ring,
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from navsim_lite.io.atomic import atomic_write
+
+    with atomic_write(path) as stream:
+        np.savez_compressed(
+            stream,
+            image=frame.camera.image,
+            depth=frame.camera.depth,
+            labels=frame.camera.labels,
+            xyz=frame.lidar.xyz,
+            intensity=frame.lidar.intensity,
+            ring=frame.lidar.ring,
+        )
 
 
 __all__ = ["load_sensors", "read_log_cached", "register_log", "render_sensor_messages", "renderer_for"]

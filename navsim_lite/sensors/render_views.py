@@ -4,7 +4,6 @@ above, and all of them side by side."""
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 from PIL import Image
@@ -63,12 +62,8 @@ def _fit(image: Image.Image, size: int) -> Image.Image:
 
 
 def _save_png(image: Image.Image, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            image.save(stream, format="PNG")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from navsim_lite.io.atomic import atomic_write
+
+    with atomic_write(path) as stream:  # 0644, as any other output (mkstemp alone gives 0600)
+        image.save(stream, format="PNG")
     return path

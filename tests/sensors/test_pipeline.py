@@ -145,6 +145,8 @@ def test_cli_render_writes_the_pictures(scene_dirs, tmp_path, capsys):
     )
     names = sorted(p.name for p in tmp_path.glob("*.png"))
     assert names == [f"junction-0001.0020{s}.png" for s in ("", "_camera", "_lidar", "_scene", "_world")]
+    # as readable as any other output (a bare mkstemp would leave them 0600)
+    assert {(tmp_path / name).stat().st_mode & 0o777 for name in names} == {0o644}
     with Image.open(tmp_path / "junction-0001.0020.png") as combined:
         assert combined.size == (3 * 512, 6 * 64 + 512)  # camera x6 above three 512 px panels
     assert (
