@@ -62,17 +62,41 @@ def score_distributions(labels: Sequence[str], scores: Sequence[Sequence[float]]
     return _png(figure)
 
 
-def plans_figure(token: str, plans: Mapping[str, np.ndarray]) -> bytes:
-    """Each run's driven plan of one token in the ego frame (x forward, drawn upwards)."""
+def ego_frame_view(origin: np.ndarray):
+    """Global points ``(..., 2)`` -> the plan pictures' axes: (y, x) in the ego frame at the global pose
+    ``origin``; the horizontal axis is then drawn with left (+y) on the left."""
+    from navsim_lite.geometry.se2 import absolute_to_relative
+
+    def view(points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=np.float64)
+        poses = np.concatenate([points, np.zeros((*points.shape[:-1], 1))], axis=-1)
+        return absolute_to_relative(origin, poses)[..., [1, 0]]
+
+    return view
+
+
+def plans_figure(token: str, plans: Mapping[str, np.ndarray], scene=None) -> bytes:
+    """Each run's driven plan of one token in the ego frame: x forward drawn upwards, y (left +) drawn
+    leftwards, as seen from above; over the token's map and objects where its ``scene`` is given. The
+    legend sits below the axes, so it never covers a plan."""
     plt = _pyplot()
-    figure, axes = plt.subplots(figsize=(3.2, 3.6))
+    figure, axes = plt.subplots(figsize=(3.6, 4.4))
+    reach = max([float(np.abs(poses[:, :2]).max()) for poses in plans.values() if len(poses)] + [10.0])
+    if scene is not None:
+        from navsim_lite.scenes.plot import draw_scene
+
+        axes.set_facecolor("#f7f7f2")
+        draw_scene(axes, scene, ego_frame_view(scene.current_pose), radius_m=1.5 * reach + 10.0)
     for label, poses in plans.items():
-        axes.plot(-poses[:, 1], poses[:, 0], marker="o", markersize=3, label=label)
-    axes.plot([0], [0], marker="s", color="black")
-    axes.set_aspect("equal", adjustable="datalim")
-    axes.set_xlabel("lateral (m): left < 0 < right")
+        axes.plot(poses[:, 1], poses[:, 0], marker="o", markersize=3, lw=1.5, label=label, zorder=12)
+    axes.plot([0], [0], marker="s", color="black", zorder=13)
+    half_width = max(0.5 * reach, 8.0)
+    axes.set_xlim(half_width, -half_width)  # y is left-positive: left on the left, as seen from above
+    axes.set_ylim(-0.2 * reach - 5.0, 1.1 * reach + 5.0)
+    axes.set_aspect("equal", adjustable="box")
+    axes.set_xlabel("y (m), left +")
     axes.set_ylabel("x forward (m)")
     axes.set_title(token, fontsize=8)
-    axes.legend(fontsize=6)
+    axes.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=2, frameon=False)
     axes.grid(alpha=0.3)
     return _png(figure)

@@ -125,7 +125,9 @@ def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str])
             for n in SUB_SCORES
         )
         explanations = "; ".join(
-            f"{_e(c)}: {_e(row[c])}" for c in run.explanation_columns if row.get(c) not in (None, "")
+            f"{_e(c)}: {_e(_readable(row[c]))}"
+            for c in run.explanation_columns
+            if row.get(c) not in (None, "")
         )
         rows.append(
             f"<tr><td>{_e(label)}</td><td><b>{_pct(row.get('score'))}</b></td>{cells}"
@@ -147,12 +149,19 @@ def _disagreement(token: str, runs: Sequence[RunResult]) -> float:
     return max(scores) - min(scores) if len(scores) > 1 else 0.0
 
 
+def _readable(value):
+    """Numbers as a reader wants them in the drill-down: 16.93, not 16.928844861982974."""
+    return f"{value:.2f}" if isinstance(value, float) else value
+
+
 def most_contested_token(runs: Sequence[RunResult]) -> str:
     tokens = sorted({r["token"] for run in runs for r in run.rows})
     return min(tokens, key=lambda t: (-_disagreement(t, runs), t))
 
 
-def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboard") -> str:
+def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboard", scene_of=None) -> str:
+    """The HTML page. ``scene_of(token)`` gives a token's `Scene` (None where it is not available): the
+    plan pictures then show the map and the objects under the plans."""
     labels = run_labels(runs)
     tokens = sorted({r["token"] for run in runs for r in run.rows})
     figures = [
@@ -177,7 +186,8 @@ def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboa
             label: run.plans[token] for run, label in zip(runs, labels, strict=True) if token in run.plans
         }
         if plans:
-            plan_figures.append(_img(plots.plans_figure(token, plans), f"plans of {token}"))
+            scene = scene_of(token) if scene_of is not None else None
+            plan_figures.append(_img(plots.plans_figure(token, plans, scene), f"plans of {token}"))
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>{_e(title)}</title><style>{STYLE}</style></head><body>",
@@ -199,7 +209,9 @@ def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboa
     return "\n".join(parts)
 
 
-def write_report(runs: Sequence[RunResult], out: Path, title: str = "navsim-lite leaderboard") -> Path:
+def write_report(
+    runs: Sequence[RunResult], out: Path, title: str = "navsim-lite leaderboard", scene_of=None
+) -> Path:
     out = Path(out)
-    atomic_write_text(out, render_report(runs, title))
+    atomic_write_text(out, render_report(runs, title, scene_of))
     return out

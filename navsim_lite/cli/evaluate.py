@@ -36,7 +36,10 @@ def agents_command() -> None:
 def eval_command(
     agent: str = typer.Option(None, "--agent", help="agent name, or package.module:ClassName; omit to list"),
     split: str = typer.Option(
-        None, "--split", help="split of a scene folder with an index (default: test; the bundled scenes' own)"
+        None,
+        "--split",
+        help="split of the folder's index (default: test; the bundled scenes: mini); refused where the "
+        "folder has no such split",
     ),
     scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
     out: Path = typer.Option(None, "--out", help="run folder (default: runs/eval-AGENT-TIME)"),
@@ -245,7 +248,7 @@ def leaderboard_command(
     from navsim_lite.leaderboard.report import write_report
 
     runs = load_runs(run_dirs)
-    write_report(runs, out, title)
+    write_report(runs, out, title, _scene_lookup(runs[0], scenes))
     typer.echo(f"{len(runs)} runs -> {out}")
     if rerun is not None:
         from navsim_lite.leaderboard.recording import record_token
@@ -260,6 +263,25 @@ def leaderboard_command(
         }
         record_token(source.scene(chosen), plans, rerun)
         typer.echo(f"token {chosen} -> {rerun}")
+
+
+def _scene_lookup(run, scenes: Path | None):
+    """token -> Scene of the runs' scene folder, for the report's plan pictures; None where the folder is
+    not available (the pictures then show the plans alone)."""
+    from navsim_lite.errors import InputError
+
+    try:
+        source = _run_scene_source(run, scenes)
+    except InputError:
+        return None
+
+    def scene_of(token: str):
+        try:
+            return source.scene(token)
+        except (InputError, KeyError):
+            return None
+
+    return scene_of
 
 
 def _run_scene_source(run, scenes: Path | None):

@@ -79,8 +79,8 @@ class MetricCacheScorer:
         row["progress_m"] = float(result.progress_raw_m[0])
         if result.reference is not None:
             row["reference_progress_m"] = float(result.reference.progress_raw_m[0])
-        row["time_to_at_fault_collision_s"] = _finite(result.time_to_at_fault_collision_s[0])
-        row["time_to_ttc_infraction_s"] = _finite(result.time_to_ttc_infraction_s[0])
+        row["time_to_at_fault_collision_s"] = _time_s(result.time_to_at_fault_collision_s[0])
+        row["time_to_ttc_infraction_s"] = _time_s(result.time_to_ttc_infraction_s[0])
         return row
 
     def score_modes(self, scene: Scene, modes: np.ndarray, interval_s: float) -> np.ndarray:
@@ -114,6 +114,12 @@ def _finite(value) -> float | None:
     """Times are inf where nothing happened: written as empty (JSON and CSV cannot hold inf portably)."""
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def _time_s(value) -> float | None:
+    """A time on the scorer's 0.1 s grid (step * 0.1), as the decimal it is: 2.8, not 2.8000000000000003."""
+    value = _finite(value)
+    return None if value is None else round(value, 6)
 
 
 @dataclass(frozen=True)

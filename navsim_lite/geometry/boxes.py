@@ -43,6 +43,11 @@ def box_corners(
     return corners
 
 
+def track_corners(boxes: np.ndarray) -> np.ndarray:
+    """``(..., 4, 2)`` corners of boxes ``(..., 5)`` (x, y, heading, length, width)."""
+    return box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
+
+
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
     """Ego footprint ``(..., 5, 2)``: FL, RL, RR, FR and the box centre, from rear-axle poses ``(..., >=3)``."""
     headings = poses[..., 2]

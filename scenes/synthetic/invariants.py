@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_filter
 
-from navsim_lite.geometry.boxes import box_corners, convex_overlap, ego_coords
+from navsim_lite.geometry.boxes import convex_overlap, ego_coords, track_corners
 from navsim_lite.geometry.polygons import PolygonIndex
 from navsim_lite.scene import DRIVABLE_LAYERS, Log, TrafficLightStatus, VehicleParameters
 
@@ -26,11 +26,6 @@ COMFORT_WINDOW = 41  # NAVSIM v1.1 scores 4 s at 10 Hz
 def ego_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, vehicle: VehicleParameters) -> np.ndarray:
     """``(T, 4, 2)`` corners of the ego box from rear-axle poses."""
     return ego_coords(np.stack([x, y, heading], axis=-1), vehicle)[..., :4, :]
-
-
-def track_corners(boxes: np.ndarray) -> np.ndarray:
-    """``(..., 4, 2)`` corners of boxes ``(..., 5)`` (x, y, heading, length, width)."""
-    return box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
 
 
 def inside_any(points: np.ndarray, polygons) -> np.ndarray:

@@ -96,3 +96,29 @@ def test_report_warns_when_scorers_differ(runs, tmp_path):
     assert "different scorers (fake 0, fake other)" in render_report(
         load_runs([tmp_path / "cv", runs / "noisy"])
     )
+
+
+def test_plan_pictures_draw_the_scene_and_numbers_read_rounded(runs):
+    loaded = load_runs([runs / "cv", runs / "noisy"])
+    asked = []
+
+    def scene_of(token):
+        asked.append(token)
+        return LogsSource(_logs()).scene(token)
+
+    page = render_report(loaded, scene_of=scene_of)
+    assert asked and asked[0] == most_contested_token(loaded)  # the pictures' tokens get their scenes
+    details = page[page.index("<h2>Per-token results") :]
+    assert not re.search(r"\d\.\d{7,}", details)  # 16.93, not 16.928844861982974
+
+
+def test_plan_pictures_follow_the_ego_frame_convention():
+    """x forward drawn upwards, y left-positive: a point ahead-left of an ego heading north (+y global)
+    is at global x < x0; it maps to (y > 0, x > 0)."""
+    import numpy as np
+
+    from navsim_lite.leaderboard.plots import ego_frame_view
+
+    view = ego_frame_view(np.array([10.0, 20.0, np.pi / 2]))
+    horizontal, vertical = view(np.array([[8.0, 25.0]]))[0]
+    assert horizontal == pytest.approx(2.0) and vertical == pytest.approx(5.0)
