@@ -7,6 +7,7 @@ sensor pipeline writes to them, so that adding sensors changes no format.
 
 from __future__ import annotations
 
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
@@ -17,6 +18,7 @@ from navsim_lite.io.schemas import navsim_lite_scene_log_pb2 as pb
 # Bump the major version on any change that an older reader would misread.
 FORMAT_VERSION = "1.0"
 METADATA_NAME = "navsim_lite"  # name of the MCAP metadata record
+MCAP_PROFILE = "navsim-lite"  # the header's profile: what the channels and metadata follow (this module)
 MESSAGE_ENCODING = "protobuf"
 
 HEADER_TOPIC = "/log/header"
@@ -31,6 +33,9 @@ BOXES_VIEW_TOPIC = "/tracks/boxes"
 
 CAMERA_TOPIC = "/sensors/camera_front"
 LIDAR_TOPIC = "/sensors/lidar_top"
+# What Foxglove needs to place the image: the camera's intrinsics and its pose on the ego (base_link)
+CAMERA_CALIBRATION_TOPIC = "/sensors/camera_front/calibration"
+SENSOR_TRANSFORMS_TOPIC = "/sensors/transforms"
 
 # Topic -> message class, in the order the writer registers them (this order is part of the byte layout).
 DATA_CHANNELS = {
@@ -48,6 +53,8 @@ VIEW_CHANNELS = {
 SENSOR_CHANNELS = {
     CAMERA_TOPIC: CompressedImage,
     LIDAR_TOPIC: PointCloud,
+    CAMERA_CALIBRATION_TOPIC: CameraCalibration,
+    SENSOR_TRANSFORMS_TOPIC: FrameTransform,
 }
 ALL_CHANNELS = {**DATA_CHANNELS, **VIEW_CHANNELS, **SENSOR_CHANNELS}
 TICK_TOPICS = (EGO_TOPIC, TRACKS_TOPIC, TRAFFIC_LIGHTS_TOPIC)

@@ -31,6 +31,7 @@ from navsim_lite.io.channels import (
     HEADER_TOPIC,
     MAP_TOPIC,
     MAP_VIEW_TOPIC,
+    MCAP_PROFILE,
     MESSAGE_ENCODING,
     METADATA_NAME,
     SENSOR_CHANNELS,
@@ -172,7 +173,7 @@ def write_log(log: Log, path: str | os.PathLike, sensors: Iterable[SensorMessage
 
 def _write(log: Log, stream, sensors: Iterable[SensorMessage], source: str) -> None:
     writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-    writer.start(profile="", library="navsim-lite")
+    writer.start(profile=MCAP_PROFILE, library="navsim-lite")
     schema_ids: dict[str, int] = {}
     channel_ids = {}
     for topic, message_class in ALL_CHANNELS.items():

@@ -24,7 +24,9 @@ from navsim_lite.scene.scene import AgentInput, SensorRefs
 from navsim_lite.sensors.camera import CameraFrame
 from navsim_lite.sensors.lidar import LidarPoints
 from navsim_lite.sensors.messages import (
+    camera_calibration_message,
     camera_to_message,
+    camera_transform_message,
     lidar_to_message,
     message_to_camera,
     message_to_lidar,
@@ -49,10 +51,15 @@ def render_sensor_messages(
     ``range(log.num_ticks)`` for all. Stores the calibration in ``log.metadata.extra["sensors"]``, so
     call it before writing the log.
     """
-    from navsim_lite.io.channels import CAMERA_TOPIC, LIDAR_TOPIC
+    from navsim_lite.io.channels import (
+        CAMERA_CALIBRATION_TOPIC,
+        CAMERA_TOPIC,
+        LIDAR_TOPIC,
+        SENSOR_TRANSFORMS_TOPIC,
+    )
     from navsim_lite.io.writer import SensorMessage
 
-    attach_calibration(log)
+    camera = attach_calibration(log).camera
     renderer = SensorRenderer(log, backend=backend)
     ticks = range(0, log.num_ticks, FRAME_STRIDE) if ticks is None else sorted(set(ticks))
     if progress:
@@ -65,6 +72,13 @@ def render_sensor_messages(
         time_us = frame.timestamp_us
         messages.append(SensorMessage(CAMERA_TOPIC, time_us, camera_to_message(frame.camera.image, time_us)))
         messages.append(SensorMessage(LIDAR_TOPIC, time_us, lidar_to_message(frame.lidar, time_us)))
+        # with every image, so that Foxglove can place it from any point of the log it starts playing at
+        messages.append(
+            SensorMessage(CAMERA_CALIBRATION_TOPIC, time_us, camera_calibration_message(camera, time_us))
+        )
+        messages.append(
+            SensorMessage(SENSOR_TRANSFORMS_TOPIC, time_us, camera_transform_message(camera, time_us))
+        )
     return messages
 
 

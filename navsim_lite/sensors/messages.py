@@ -1,18 +1,23 @@
 """Sensor frames <-> Foxglove messages: camera as ``foxglove.CompressedImage`` (PNG), LiDAR as
-``foxglove.PointCloud`` (x, y, z float32, intensity and ring uint8, packed: 14 bytes a point, ego frame)."""
+``foxglove.PointCloud`` (x, y, z float32, intensity and ring uint8, packed: 14 bytes a point, ego frame);
+the camera's ``foxglove.CameraCalibration`` and its ``foxglove.FrameTransform`` on the ego, with which
+Foxglove places the image."""
 
 from __future__ import annotations
 
 import io
 
 import numpy as np
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
 from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 from google.protobuf.timestamp_pb2 import Timestamp
 from PIL import Image
 
 from navsim_lite.errors import InputError
+from navsim_lite.sensors.calibration import CameraConfig
 from navsim_lite.sensors.lidar import LidarPoints
 
 CAMERA_FRAME_ID = "camera_front"
@@ -55,6 +60,60 @@ def camera_to_message(image: np.ndarray, time_us: int, frame_id: str = CAMERA_FR
     return CompressedImage(
         timestamp=timestamp(time_us), frame_id=frame_id, data=encode_png(image), format="png"
     )
+
+
+def camera_calibration_message(
+    camera: CameraConfig, time_us: int, frame_id: str = CAMERA_FRAME_ID
+) -> CameraCalibration:
+    """The pinhole intrinsics in ROS's convention, which Foxglove follows (pixel centres at integers:
+    our K puts them at integer + 0.5, so the principal point moves by half a pixel); no distortion."""
+    k = camera.intrinsics.copy()
+    k[:2, 2] -= 0.5
+    projection = np.concatenate([k, np.zeros((3, 1))], axis=1)
+    return CameraCalibration(
+        timestamp=timestamp(time_us),
+        frame_id=frame_id,
+        width=camera.width,
+        height=camera.height,
+        distortion_model="plumb_bob",
+        D=[0.0] * 5,
+        K=k.reshape(-1).tolist(),
+        R=np.eye(3).reshape(-1).tolist(),
+        P=projection.reshape(-1).tolist(),
+    )
+
+
+def camera_transform_message(
+    camera: CameraConfig, time_us: int, parent: str = LIDAR_FRAME_ID, frame_id: str = CAMERA_FRAME_ID
+) -> FrameTransform:
+    """The camera's optical frame (z forward, x right, y down) on the ego's rear axle."""
+    pose = camera.sensor2ego
+    message = FrameTransform(timestamp=timestamp(time_us), parent_frame_id=parent, child_frame_id=frame_id)
+    message.translation.x, message.translation.y, message.translation.z = (float(v) for v in pose[:3, 3])
+    w, x, y, z = _quaternion(pose[:3, :3])
+    message.rotation.w, message.rotation.x, message.rotation.y, message.rotation.z = w, x, y, z
+    return message
+
+
+def _quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of a rotation matrix (Shepperd's method: the largest of the four is solved first)."""
+    r = rotation
+    trace = float(np.trace(r))
+    candidates = [trace, r[0, 0], r[1, 1], r[2, 2]]
+    i = int(np.argmax(candidates))
+    if i == 0:
+        s = 2.0 * np.sqrt(1.0 + trace)
+        q = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif i == 1:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif i == 2:
+        s = 2.0 * np.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
+    else:
+        s = 2.0 * np.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
+    return tuple(float(v) for v in q)
 
 
 def message_to_camera(message: CompressedImage) -> np.ndarray:

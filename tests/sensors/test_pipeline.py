@@ -164,3 +164,50 @@ def test_cli_render_writes_the_pictures(scene_dirs, tmp_path, capsys):
         == 1
     )
     assert "not a scene token" in capsys.readouterr().err
+
+
+def test_foxglove_can_place_the_camera_image(scene_dirs):
+    """Each image comes with the camera's calibration and its transform onto base_link (the frame the
+    ego pose moves), both named by the image's frame_id; the header names the profile."""
+    from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+    from mcap.reader import make_reader
+
+    from navsim_lite.io.channels import (
+        CAMERA_CALIBRATION_TOPIC,
+        EGO_FRAME,
+        MCAP_PROFILE,
+        SENSOR_TRANSFORMS_TOPIC,
+    )
+
+    decoders = {
+        CAMERA_TOPIC: CompressedImage,
+        CAMERA_CALIBRATION_TOPIC: CameraCalibration,
+        SENSOR_TRANSFORMS_TOPIC: FrameTransform,
+    }
+    with (scene_dirs / "stored" / "junction-0001.mcap").open("rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_header().profile == MCAP_PROFILE
+        by_time: dict[int, dict[str, object]] = {}
+        for _, channel, message in reader.iter_messages(topics=list(decoders)):
+            decoded = decoders[channel.topic].FromString(message.data)
+            by_time.setdefault(message.log_time, {})[channel.topic] = decoded
+    assert len(by_time) > 1  # every frame tick
+    camera = CameraConfig()
+    for messages in by_time.values():
+        image = messages[CAMERA_TOPIC]
+        calibration, transform = messages[CAMERA_CALIBRATION_TOPIC], messages[SENSOR_TRANSFORMS_TOPIC]
+        assert calibration.frame_id == transform.child_frame_id == image.frame_id
+        assert transform.parent_frame_id == EGO_FRAME
+        assert (calibration.width, calibration.height) == (camera.width, camera.height)
+        assert calibration.K[0] == pytest.approx(camera.focal_px)
+        # the optical axis (z of the camera frame) points along the ego's x: forward
+        q = transform.rotation
+        optical_z_in_ego = [
+            2 * (q.x * q.z + q.y * q.w),
+            2 * (q.y * q.z - q.x * q.w),
+            1 - 2 * (q.x**2 + q.y**2),
+        ]
+        assert optical_z_in_ego == pytest.approx([1.0, 0.0, 0.0])
+        assert (transform.translation.x, transform.translation.z) == pytest.approx((camera.x, camera.z))
