@@ -57,6 +57,10 @@ def load_run(path: Path) -> RunResult:
     if not isinstance(summary, dict) or "metrics" not in summary:
         raise InputError(f"{summary_path}: no 'metrics' entry (not a navsim-lite summary)")
     rows = results.read_scores_csv(path / results.SCORES_FILE)
+    if results.is_v2(rows):  # its score column is EPDMS: a PDMS table would mislabel it
+        raise InputError(
+            f"{path}: scored with --profile navsim-v2 (EPDMS); leaderboards and tables compare PDMS runs only"
+        )
     return RunResult(path, summary, rows, results.read_plans(path / results.PLANS_FILE))
 
 

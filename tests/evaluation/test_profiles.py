@@ -11,8 +11,10 @@ import pytest
 
 from navsim_lite.cache.metric_cache import MetricCache, build_entry
 from navsim_lite.cli import main
+from navsim_lite.errors import InputError
 from navsim_lite.evaluation.results import V2_SCORE_COLUMNS, V2_SUB_SCORES, read_scores_csv
 from navsim_lite.io import SceneSet
+from navsim_lite.leaderboard import load_runs
 from navsim_lite.metrics.epdms import WEIGHTS
 
 RED_LIGHT_TOKEN = "town-mini-0-00000.0120"  # the ego waits at an on-route red light over 0..5 s
@@ -50,6 +52,9 @@ def test_v2_run_has_navsim_v2_columns_and_epdms(v2_run):
         weighted = sum(w * row[k] for k, w in WEIGHTS.items() if k != "extended_comfort")
         assert row["score"] == pytest.approx(product * weighted / 14.0)
     assert summary["metrics"]["extended_comfort"] is None
+    # PDMS tables and leaderboards do not take an EPDMS run as if its score were PDMS
+    with pytest.raises(InputError, match=r"scored with --profile navsim-v2 \(EPDMS\)"):
+        load_runs([v2_run])
 
 
 def test_v2_scores_red_lights_and_the_logged_past(bundled_scenes, tmp_path):
