@@ -102,7 +102,10 @@ def eval_command(
         limit=limit,
     )
     summary = evaluate(config)
-    typer.echo(eval_result_lines(summary, source.token_selection(), out_dir))
+    selection = source.token_selection()
+    if limit is not None:
+        selection = f"the first {limit} tokens of {selection}"
+    typer.echo(eval_result_lines(summary, selection, out_dir))
 
 
 def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str:

@@ -86,8 +86,8 @@ def test_eval_ends_with_scores_split_tokens_and_files(bundled_scenes, bundled_me
     lines = capsys.readouterr().out.strip().splitlines()[-4:]
     summary = json.loads((out / "summary.json").read_text())
     assert lines[0] == (
-        f"constant_velocity: PDMS {summary['metrics']['pdms']:.4f} on split mini of {bundled_scenes}: "
-        "3 of 3 tokens scored"
+        f"constant_velocity: PDMS {summary['metrics']['pdms']:.4f} on the first 3 tokens of split mini of "
+        f"{bundled_scenes}: 3 of 3 tokens scored"
     )
     assert lines[1].split()[::2] == ["NC", "DAC", "DDC", "TTC", "EP", "C"]
     assert lines[2].split() == ["scores.csv", str(out / "scores.csv")]
