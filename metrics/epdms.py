@@ -14,6 +14,8 @@ from navsim_lite.metrics import comfort, dac, ddc, ec, ep, hc, lk, nc, tlc, ttc
 METRICS = (nc, dac, ddc, ttc, tlc, lk, hc, ec, ep, comfort)
 MULTIPLIERS = (nc.NAME, dac.NAME, ddc.NAME, tlc.NAME)
 WEIGHTS = {ep.NAME: 5.0, ttc.NAME: 5.0, lk.NAME: 2.0, hc.NAME: 2.0, ec.NAME: 2.0}
+# NAVSIM v2's result columns, in its order (the score, EPDMS, follows them as ``score``)
+COLUMNS = (nc.NAME, dac.NAME, ddc.NAME, tlc.NAME, ep.NAME, ttc.NAME, lk.NAME, hc.NAME, ec.NAME)
 
 
 def human_penalty_filter(columns: dict[str, np.ndarray], human: dict[str, float]) -> dict[str, np.ndarray]:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from navsim_lite.metrics.base import Explanation
+from navsim_lite.metrics.epdms import COLUMNS as EPDMS_COLUMNS
 
 __all__ = ["V1_COLUMNS", "V2_COLUMNS", "Explanation", "ScoreResult"]
 
@@ -20,18 +21,7 @@ V1_COLUMNS = (
     "driving_direction_compliance",
     "score",
 )
-V2_COLUMNS = (
-    "no_at_fault_collisions",
-    "drivable_area_compliance",
-    "driving_direction_compliance",
-    "traffic_light_compliance",
-    "ego_progress",
-    "time_to_collision_within_bound",
-    "lane_keeping",
-    "history_comfort",
-    "extended_comfort",
-    "score",
-)
+V2_COLUMNS = (*EPDMS_COLUMNS, "score")
 
 
 @dataclass(eq=False)

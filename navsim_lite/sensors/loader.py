@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -25,7 +24,9 @@ from navsim_lite.scene.scene import AgentInput, SensorRefs
 from navsim_lite.sensors.camera import CameraFrame
 from navsim_lite.sensors.lidar import LidarPoints
 from navsim_lite.sensors.messages import (
+    camera_calibration_message,
     camera_to_message,
+    camera_transform_message,
     lidar_to_message,
     message_to_camera,
     message_to_lidar,
@@ -50,10 +51,15 @@ def render_sensor_messages(
     ``range(log.num_ticks)`` for all. Stores the calibration in ``log.metadata.extra["sensors"]``, so
     call it before writing the log.
     """
-    from navsim_lite.io.channels import CAMERA_TOPIC, LIDAR_TOPIC
+    from navsim_lite.io.channels import (
+        CAMERA_CALIBRATION_TOPIC,
+        CAMERA_TOPIC,
+        LIDAR_TOPIC,
+        SENSOR_TRANSFORMS_TOPIC,
+    )
     from navsim_lite.io.writer import SensorMessage
 
-    attach_calibration(log)
+    camera = attach_calibration(log).camera
     renderer = SensorRenderer(log, backend=backend)
     ticks = range(0, log.num_ticks, FRAME_STRIDE) if ticks is None else sorted(set(ticks))
     if progress:
@@ -66,6 +72,13 @@ def render_sensor_messages(
         time_us = frame.timestamp_us
         messages.append(SensorMessage(CAMERA_TOPIC, time_us, camera_to_message(frame.camera.image, time_us)))
         messages.append(SensorMessage(LIDAR_TOPIC, time_us, lidar_to_message(frame.lidar, time_us)))
+        # with every image, so that Foxglove can place it from any point of the log it starts playing at
+        messages.append(
+            SensorMessage(CAMERA_CALIBRATION_TOPIC, time_us, camera_calibration_message(camera, time_us))
+        )
+        messages.append(
+            SensorMessage(SENSOR_TRANSFORMS_TOPIC, time_us, camera_transform_message(camera, time_us))
+        )
     return messages
 
 
@@ -262,23 +275,18 @@ def _read_cached(path: Path, tick: int, time_us: int, camera: bool, lidar: bool)
 
 
 def _write_cached(path: Path, frame: SensorFrame) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            np.savez_compressed(
-                stream,
-                image=frame.camera.image,
-                depth=frame.camera.depth,
-                labels=frame.camera.labels,
-                xyz=frame.lidar.xyz,
-                intensity=frame.lidar.intensity,
-                ring=frame.lidar.ring,
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from navsim_lite.io.atomic import atomic_write
+
+    with atomic_write(path) as stream:
+        np.savez_compressed(
+            stream,
+            image=frame.camera.image,
+            depth=frame.camera.depth,
+            labels=frame.camera.labels,
+            xyz=frame.lidar.xyz,
+            intensity=frame.lidar.intensity,
+            ring=frame.lidar.ring,
+        )
 
 
 __all__ = ["load_sensors", "read_log_cached", "register_log", "render_sensor_messages", "renderer_for"]
