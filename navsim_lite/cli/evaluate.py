@@ -115,6 +115,8 @@ def eval_command(
     if limit is not None:
         selection = f"the first {limit} tokens of {selection}"
     typer.echo(eval_result_lines(summary, selection, out_dir))
+    if summary["num_failed"] == summary["num_scenes"]:
+        raise InputError(f"every token failed; the reasons are in {out_dir / 'scores.csv'}'s error column")
 
 
 def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str:
@@ -139,8 +141,6 @@ def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str
             f"  {results.SUMMARY_FILE:<13}{out_dir / results.SUMMARY_FILE}",
         ]
     )
-    if summary["num_failed"] == summary["num_scenes"]:
-        raise InputError(f"every token failed; the reasons are in {out_dir / 'scores.csv'}'s error column")
 
 
 @app.command("train")
