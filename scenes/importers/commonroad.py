@@ -37,6 +37,7 @@ from navsim_lite.scenes.importers.convert import (
     DT,
     ImportedLog,
     Motion,
+    WorldExtent,
     covered_tokens,
     driving_commands,
     ego_states_from_rear_axle,
@@ -99,10 +100,12 @@ class Scenario:
 
 
 class _Reader:
-    """Element accessors that raise `SceneLogError` naming the file, element and value."""
+    """Element accessors that raise `SceneLogError` naming the file, element and value; ``extent`` bounds
+    the coordinates read."""
 
     def __init__(self, path: Path):
         self.source = str(path)
+        self.extent = WorldExtent(self.source)
 
     def fail(self, where: str, problem: str):
         raise SceneLogError(self.source, where, problem)
@@ -137,6 +140,7 @@ class _Reader:
         pts = [self.point(p, f"{where}.point[{i}]") for i, p in enumerate(element.findall("point"))]
         if len(pts) < 2:
             self.fail(where, f"needs at least 2 points, has {len(pts)}")
+        self.extent.add(f"{where}.point", pts)
         return np.array(pts)
 
 
@@ -162,6 +166,7 @@ def read_scenario(path: str | Path) -> Scenario:
         reader.fail("timeStepSize", f"{step} s is not supported (logs are 10 Hz: 0.1 s)")
     lanes = _read_lanelets(reader, root)
     obstacles = _read_obstacles(reader, root, version)
+    reader.extent.check()
     return Scenario(
         benchmark_id=root.get("benchmarkID") or path.stem,
         version=version,
@@ -208,6 +213,7 @@ def _read_lanelets(reader: _Reader, root: ET.Element) -> dict[str, Lane]:
         )
     if not raw:
         reader.fail("lanelet", "the scenario has no lanelets (no map to score against)")
+    reader.extent.check()  # before any lane polygon is built from the points
     for lanelet_id, fields in raw.items():
         for attr in ("successors", "predecessors"):
             for ref in fields[attr]:
@@ -303,6 +309,7 @@ def _read_obstacle(reader: _Reader, element: ET.Element, static: bool, type_tag:
     if len(gaps):
         g = int(gaps[0])
         reader.fail(f"{where}.trajectory", f"time steps are not consecutive: {steps[g]} then {steps[g + 1]}")
+    reader.extent.add(f"{where}.state", xy, ".position")
     return Obstacle(obstacle_id, kind, length, width, steps_arr, np.array(xy), np.array(orientation), static)
 
 

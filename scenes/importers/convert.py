@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import savgol_filter
 
+from navsim_lite.errors import SceneLogError
 from navsim_lite.geometry.se2 import rotate_vectors, wrap_angle
 from navsim_lite.scene import (
     FUTURE_TICKS,
@@ -36,6 +37,11 @@ COMMAND_MIN_LOOKAHEAD = 10.0  # m; a turn this close ahead shows as the route's 
 COMMAND_LATERAL_OFFSET = 3.0  # m: about one lane, so a lane change on the route counts as a turn
 ROUTE_EXTENSION = 60.0  # m of lane graph appended after the last lane the log visits
 COVERAGE_MARGIN = 0.5  # m on each side of the ego box that may lie off the map before a token is dropped
+# The world a scenario lives in. Recorded scenarios span well under 1 km (NGSIM 0.2 km, nuScenes 0.7 km)
+# and a whole city map about 10 km; the map index and the coverage checks cost time and memory in
+# proportion to the span, so a stray 1e10 would ask for tens of GiB and 1e300 overflows.
+WORLD_SIZE_M = 10_000.0  # a scenario's points fit in a square this wide
+MAX_COORDINATE_M = 1e7  # and lie this close to the origin (UTM northings reach 1e7 m)
 
 
 def safe_log_name(*ids: object) -> str:
@@ -44,6 +50,53 @@ def safe_log_name(*ids: object) -> str:
     scene set (never ``..`` or a path) and one token prefix (no ``.``)."""
     name = re.sub(r"[^A-Za-z0-9_-]", "_", "-".join(str(part) for part in ids))[:LOG_NAME_MAX]
     return name or "log"
+
+
+class WorldExtent:
+    """The bounding box of a scenario's points as the reader meets them, with the field of each extreme
+    point, so that a point outside the world is refused, naming the file, field and value, before a map
+    or a track is built from it."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.low: list[tuple[float, str] | None] = [None, None]  # per axis: (value, field)
+        self.high: list[tuple[float, str] | None] = [None, None]
+
+    def add(self, where: str, points: np.ndarray, suffix: str = "", valid: np.ndarray | None = None) -> None:
+        """Points ``(N, 2)`` (only the ``valid`` rows where given); row ``i``'s x is the field
+        ``{where}[{i}]{suffix}.x``."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        rows = np.arange(len(points)) if valid is None else np.flatnonzero(valid)
+        if not len(rows):
+            return
+        for axis, name in enumerate("xy"):
+            values = points[rows, axis]
+            far = int(np.argmax(np.abs(values)))
+            low, high = int(np.argmin(values)), int(np.argmax(values))
+            if not abs(values[far]) <= MAX_COORDINATE_M:  # also NaN
+                raise SceneLogError(
+                    self.source,
+                    f"{where}[{rows[far]}]{suffix}.{name}",
+                    f"value {values[far]:g} lies outside the world (|{name}| <= {MAX_COORDINATE_M:g} m)",
+                )
+            if self.low[axis] is None or values[low] < self.low[axis][0]:
+                self.low[axis] = (float(values[low]), f"{where}[{rows[low]}]{suffix}.{name}")
+            if self.high[axis] is None or values[high] > self.high[axis][0]:
+                self.high[axis] = (float(values[high]), f"{where}[{rows[high]}]{suffix}.{name}")
+
+    def check(self) -> None:
+        """Raise `SceneLogError` where the points seen so far span more than `WORLD_SIZE_M`."""
+        for axis in range(2):
+            if self.low[axis] is None:
+                continue
+            (low, low_field), (high, high_field) = self.low[axis], self.high[axis]
+            if high - low > WORLD_SIZE_M:
+                raise SceneLogError(
+                    self.source,
+                    high_field,
+                    f"value {high:g} is {high - low:g} m from {low_field} ({low:g}); a scenario's points "
+                    f"must fit in a {WORLD_SIZE_M / 1000:g} km square",
+                )
 
 
 @dataclass

@@ -28,6 +28,7 @@ from navsim_lite.scene import (
 from navsim_lite.scenes.importers.convert import (
     DT,
     ImportedLog,
+    WorldExtent,
     covered_tokens,
     driving_commands,
     ego_states_from_rear_axle,
@@ -114,7 +115,10 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
         )
     window = slice(int(valid_steps[0]), int(valid_steps[-1]) + 1)
     scene_id = str(metadata.get("scenario_id", scenario.get("id", path.stem)))
-    map_ = build_map(source, _require(source, scenario, "map_features", "scenario"), scene_id)
+    extent = WorldExtent(source)
+    for key, state in states.items():
+        extent.add(f"tracks[{key!r}].state.position", state["position"], valid=state["valid"])
+    map_ = build_map(source, _require(source, scenario, "map_features", "scenario"), scene_id, extent)
     map_.validate(source)
     index = MapIndex(map_)
 
@@ -232,10 +236,11 @@ def _tracks(source: str, tracks: dict, states: dict, keys: list[str], window: sl
     )
 
 
-def build_map(source: str, features: dict, name: str) -> Map:
+def build_map(source: str, features: dict, name: str, extent: WorldExtent) -> Map:
     """nuScenes lanes (with polygons) become LANEs; lane connectors (ScenarioNet stores their
     centrelines only) become LANE_CONNECTORs with a polygon of the neighbouring lanes' width; the lane
-    graph comes from matching end points; junctions are the hulls of touching connectors."""
+    graph comes from matching end points; junctions are the hulls of touching connectors. The map's
+    points join ``extent`` (the scenario's tracks already in it), checked before anything is built."""
     centrelines, polygons = {}, {}
     for key, feature in features.items():
         if not isinstance(feature, dict) or feature.get("type") not in LANE_TYPES:
@@ -245,6 +250,7 @@ def build_map(source: str, features: dict, name: str) -> Map:
             _require(source, feature, "polyline", f"map_features[{key!r}]"),
             f"map_features[{key!r}].polyline",
         )
+        extent.add(f"map_features[{key!r}].polyline", line)
         keep = np.concatenate([[True], np.linalg.norm(np.diff(line, axis=0), axis=1) > 1e-3])
         line = line[keep]
         if len(line) < 2:
@@ -252,10 +258,12 @@ def build_map(source: str, features: dict, name: str) -> Map:
         centrelines[str(key)] = line
         if "polygon" in feature:
             ring = _points(source, feature["polygon"], f"map_features[{key!r}].polygon")
+            extent.add(f"map_features[{key!r}].polygon", ring)
             if len(ring) >= 3:
                 polygons[str(key)] = ring
     if not centrelines:
         raise SceneLogError(source, "map_features", "no lanes (no map to score against)")
+    extent.check()
     widths = {k: ring_area(r) / max(_length(centrelines[k]), 1e-6) for k, r in polygons.items()}
     successors, predecessors = _connect(centrelines)
     lanes = {}

@@ -70,7 +70,21 @@ def _hostile_inputs(tmp_path: Path, scene_dir: Path):
     bomb.write_bytes(b"cbuiltins\nbytearray\n(J\x00\x00\x00\x40tR.")  # bytearray(2**30)
     range_bomb = tmp_path / "range.pkl"
     range_bomb.write_bytes(b"cbuiltins\nlist\n(cbuiltins\nrange\n(J\x00\x00\x00\x7ftRtR.")
+    far_points = [
+        (
+            f"a CommonRoad coordinate of {value}",
+            ["scenes", "import", "commonroad", _far_commonroad(tmp_path, value), "--out", tmp_path / value],
+            message,
+        )
+        for value, message in (
+            ("1e7", "lanelet 2.leftBound.point[3].x: value 1e+07 is 1e+07 m from"),
+            ("1e10", "lanelet 2.leftBound.point[3].x: value 1e+10 lies outside the world"),
+            ("1e300", "lanelet 2.leftBound.point[3].x: value 1e+300 lies outside the world"),
+            ("NaN", "lanelet 2.leftBound.point[3].x: value 'NaN' is not finite"),
+        )
+    ]
     return [
+        *far_points,
         (
             "index nested 200000 deep",
             ["scenes", "info", _index(tmp_path / "deep", "[" * 200_000 + "]" * 200_000)],
@@ -175,6 +189,15 @@ def _hostile_inputs(tmp_path: Path, scene_dir: Path):
             "builtins.range asks for",
         ),
     ]
+
+
+def _far_commonroad(tmp_path: Path, value: str) -> Path:
+    """A CommonRoad scenario whose map's far corner lies at x = ``value``."""
+    from tests.scenes.test_importers import _cr_xml
+
+    path = tmp_path / f"far-{value}.xml"
+    path.write_text(_cr_xml(states=76).replace("<x>150</x><y>7.0</y>", f"<x>{value}</x><y>7.0</y>", 1))
+    return path
 
 
 def _write(path: Path, text: str) -> Path:

@@ -280,3 +280,92 @@ def test_cli_imports_an_openscene_log_without_map_only_when_asked(tmp_path):
     scene_set = SceneSet(kept)
     assert scene_set.logs() == ["2021_10_06_17_43_07_veh-28_00508_00877"]
     assert scene_set.tokens("imported") == []
+
+
+@pytest.mark.parametrize(
+    ("original", "hostile", "message"),
+    [
+        (  # the map's far corner 10,000 km out: inside the world, but no scenario spans that much
+            "<x>150</x><y>7.0</y>",
+            "<x>1e7</x><y>7.0</y>",
+            r"lanelet 2.leftBound.point\[3\].x: value 1e\+07 is 1e\+07 m from lanelet 1.leftBound.point\[0\].x "
+            r"\(0\); a scenario's points must fit in a 10 km square",
+        ),
+        (
+            "<x>5.000</x>",
+            "<x>-1e10</x>",
+            r"obstacle 10.state\[0\].position.x: value -1e\+10 lies outside the world \(\|x\| <= 1e\+07 m\)",
+        ),
+    ],
+    ids=["map-spans-1e7", "obstacle-at-minus-1e10"],
+)
+def test_commonroad_refuses_points_outside_the_world(tmp_path, original, hostile, message):
+    path = tmp_path / "far.xml"
+    path.write_text(_cr_xml(states=76).replace(original, hostile, 1))
+    with pytest.raises(SceneLogError, match=rf"far\.xml: {message}"):
+        commonroad.import_file(path)
+
+
+def _scenarionet_scenario(steps: int = 80) -> dict:
+    """A ScenarioNet scenario: a straight two-lane road along x and the self-driving car at 10 m/s."""
+    xs = np.linspace(0.0, 200.0, 21)
+
+    def lane(y: float) -> dict:
+        line = np.stack([xs, np.full_like(xs, y), np.zeros_like(xs)], axis=1)
+        ring = np.concatenate([line[:, :2] + [0, 1.75], (line[:, :2] - [0, 1.75])[::-1]])
+        return {"type": "LANE_SURFACE_STREET", "polyline": line, "polygon": ring}
+
+    t = np.arange(steps) * 0.1
+    state = {
+        "position": np.stack([10.0 + 10.0 * t, np.zeros(steps), np.zeros(steps)], axis=1),
+        "heading": np.zeros(steps),
+        "velocity": np.stack([np.full(steps, 10.0), np.zeros(steps)], axis=1),
+        "valid": np.ones(steps),
+        "length": np.full(steps, 4.5),
+        "width": np.full(steps, 1.8),
+        "height": np.full(steps, 1.5),
+    }
+    return {
+        "id": "scene-1",
+        "length": steps,
+        "metadata": {"sdc_id": "ego", "sample_rate": 0.1, "dataset": "test", "scenario_id": "scene-1"},
+        "tracks": {"ego": {"type": "VEHICLE", "state": state}},
+        "map_features": {"1": lane(0.0), "2": lane(3.5)},
+    }
+
+
+def test_scenarionet_scenario_built_here_imports(tmp_path):
+    path = tmp_path / "scene.pkl"
+    path.write_bytes(pickle.dumps(_scenarionet_scenario()))
+    [item] = import_file("scenarionet", path)
+    assert item.log.name == "test-scene-1" and item.log.num_ticks == 80 and item.tokens
+
+
+@pytest.mark.parametrize(
+    ("where", "value", "message"),
+    [
+        (
+            ("map_features", "2", "polyline"),
+            1e7,
+            r"map_features\['2'\].polyline\[20\].x: value 1e\+07 is 1e\+07 m from "
+            r"map_features\['1'\].polyline\[0\].x \(0\)",
+        ),
+        (
+            ("tracks", "ego", "state", "position"),
+            1e300,
+            r"tracks\['ego'\].state.position\[20\].x: value 1e\+300 lies outside the world",
+        ),
+    ],
+    ids=["map-spans-1e7", "ego-at-1e300"],
+)
+def test_scenarionet_refuses_points_outside_the_world(tmp_path, where, value, message):
+    scenario = _scenarionet_scenario()
+    *parents, key = where
+    target = scenario
+    for part in parents:
+        target = target[part]
+    target[key][20, 0] = value
+    path = tmp_path / "far.pkl"
+    path.write_bytes(pickle.dumps(scenario))
+    with pytest.raises(SceneLogError, match=rf"far\.pkl: {message}"):
+        import_file("scenarionet", path)
