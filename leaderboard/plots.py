@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from navsim_lite.evaluation.results import SHORT_NAMES, SUB_SCORES
+from navsim_lite.scenes.plot import draw_scene, literal_text
 
 
 def _png(figure) -> bytes:
@@ -28,6 +29,7 @@ def _pyplot():
     return plt
 
 
+@literal_text
 def metrics_bars(labels: Sequence[str], metrics: Sequence[Mapping[str, float | None]]) -> bytes:
     """Grouped bars: one group per metric (PDMS first), one bar per run."""
     plt = _pyplot()
@@ -46,6 +48,7 @@ def metrics_bars(labels: Sequence[str], metrics: Sequence[Mapping[str, float | N
     return _png(figure)
 
 
+@literal_text
 def score_distributions(labels: Sequence[str], scores: Sequence[Sequence[float]]) -> bytes:
     """Cumulative distribution of per-token scores of each run (higher curve = worse agent)."""
     plt = _pyplot()
@@ -75,6 +78,7 @@ def ego_frame_view(origin: np.ndarray):
     return view
 
 
+@literal_text
 def plans_figure(token: str, plans: Mapping[str, np.ndarray], scene=None) -> bytes:
     """Each run's driven plan of one token in the ego frame: x forward drawn upwards, y (left +) drawn
     leftwards, as seen from above; over the token's map and objects where its ``scene`` is given. The
@@ -83,8 +87,6 @@ def plans_figure(token: str, plans: Mapping[str, np.ndarray], scene=None) -> byt
     figure, axes = plt.subplots(figsize=(3.6, 4.4))
     reach = max([float(np.abs(poses[:, :2]).max()) for poses in plans.values() if len(poses)] + [10.0])
     if scene is not None:
-        from navsim_lite.scenes.plot import draw_scene
-
         axes.set_facecolor("#f7f7f2")
         draw_scene(axes, scene, ego_frame_view(scene.current_pose), radius_m=1.5 * reach + 10.0)
     for label, poses in plans.items():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,22 @@ def draw_scene(ax, scene: Scene, view=None, radius_m: float = 60.0) -> int:
     return len(valid)
 
 
+def literal_text(draw):
+    """Decorates a function that builds a figure: the strings in it (agent names, run folders, tokens:
+    user strings all) are drawn as they are. Matplotlib would read ``$...$`` in them as mathtext, drawing
+    another label (``a$x^2$b``) or failing on a malformed formula (``a$x^$b``)."""
+
+    @functools.wraps(draw)
+    def drawn_literally(*args, **kwargs):
+        import matplotlib
+
+        with matplotlib.rc_context({"text.parse_math": False}):
+            return draw(*args, **kwargs)
+
+    return drawn_literally
+
+
+@literal_text
 def plot_scene(scene: Scene, out: Path, radius_m: float = 60.0) -> Path:
     """Write a PNG of ``scene`` at its current frame, centred on the ego, ``radius_m`` around it."""
     import matplotlib

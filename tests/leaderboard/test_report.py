@@ -14,7 +14,7 @@ from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.leaderboard import load_runs
 from navsim_lite.leaderboard.report import most_contested_token, render_report
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs, straight_log
+from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory, make_logs, straight_log
 
 HOSTILE = "<script>alert(1)</script>"
 
@@ -56,6 +56,57 @@ def test_report_escapes_user_text_and_embeds_figures(runs):
     assert all(base64.b64decode(i).startswith(b"\x89PNG") for i in images)
     assert "scoring failed: RuntimeError: no metric cache entry" in page
     assert "ep_explanation: reached x = " in page
+
+
+class MathNameAgent(NoisyAgent):
+    name = "a$x^2$b"  # valid mathtext: would be drawn as a x-squared b
+
+
+class BadMathNameAgent(NoisyAgent):
+    name = "a$x^$b"  # malformed mathtext: matplotlib raised ValueError
+
+
+class ScriptNameAgent(NoisyAgent):
+    name = HOSTILE
+
+
+def test_report_draws_user_strings_literally_and_escapes_them(tmp_path, monkeypatch):
+    import matplotlib.text
+
+    from navsim_lite.leaderboard import plots
+
+    agents = [MathNameAgent, BadMathNameAgent, ScriptNameAgent]
+    for agent in agents:
+        evaluate(
+            EvaluationConfig(
+                agent=AgentSpec(f"{__name__}:{agent.__name__}"),
+                source=LogsSource(make_logs(), split="test"),
+                scorer_factory=fake_scorer_factory,
+                out_dir=tmp_path / agent.__name__,
+                progress=False,
+            )
+        )
+    texts = []
+    draw_png = plots._png
+
+    def recording_png(figure):
+        texts.extend(t for t in figure.findobj(matplotlib.text.Text) if t.get_text())
+        return draw_png(figure)
+
+    monkeypatch.setattr(plots, "_png", recording_png)
+    page = render_report(load_runs([tmp_path / agent.__name__ for agent in agents]))
+    assert {agent.name for agent in agents} <= {t.get_text() for t in texts}  # the legends
+    assert not [t.get_text() for t in texts if t.get_parse_math()]
+    assert HOSTILE not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "a$x^2$b" in page and "a$x^$b" in page
+
+
+def test_scene_picture_of_a_token_with_dollars_is_drawn(tmp_path):
+    from navsim_lite.scenes.plot import plot_scene
+
+    log = straight_log("a$x^$b", 5.0)  # a log name from a hand-written index.json: any string
+    out = plot_scene(log.scene(log.tokens()[0]), tmp_path / "scene.png")
+    assert out.read_bytes().startswith(b"\x89PNG")
 
 
 def test_leaderboard_cli_writes_the_report(runs, tmp_path, capsys):
