@@ -300,6 +300,12 @@ class Agent:
             ) from None
         if not isinstance(payload, dict) or "state_dict" not in payload:
             raise InputError(f"--checkpoint {path}: no 'state_dict' entry (not made by navsim-lite train?)")
+        # Two agents may share a network's layout and so each other's weights, but not their meaning.
+        if "agent" in payload and payload["agent"] != self.name:
+            raise InputError(
+                f"--checkpoint {path}: agent: holds the weights of agent {_short(payload['agent'])}, "
+                f"not of {self.name!r}"
+            )
         try:
             self.model.load_state_dict(payload["state_dict"])
         except RuntimeError as error:
@@ -307,6 +313,11 @@ class Agent:
             raise InputError(
                 f"--checkpoint {path}: does not fit agent {self.name!r}{hint}: {error}"
             ) from None
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _configuration_hint(saved: Any, config: AgentConfig) -> str:

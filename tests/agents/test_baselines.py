@@ -96,6 +96,19 @@ def test_ego_status_mlp_rejects_mismatched_or_missing_weights(trained, tmp_path)
         AgentSpec("ego_status_mlp", (), tmp_path / "junk.pt").build()
 
 
+def test_a_checkpoint_of_another_agent_is_refused_naming_both(tmp_path):
+    torch = pytest.importorskip("torch")
+    torch.set_num_threads(1)
+    payload = AgentSpec("ego_status_mlp").build().checkpoint_payload()
+    path = tmp_path / "other.pt"
+    torch.save({**payload, "agent": "transfuser"}, path)  # weights of the same layout, another agent's
+    with pytest.raises(InputError) as refused:
+        AgentSpec("ego_status_mlp", (), path).build()
+    assert str(refused.value) == (
+        f"--checkpoint {path}: agent: holds the weights of agent 'transfuser', not of 'ego_status_mlp'"
+    )
+
+
 def test_training_is_seeded(trained, tmp_path):
     spec, _, first, scenes = trained
     again = _train(scenes, tmp_path, spec)
