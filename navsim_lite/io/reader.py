@@ -386,7 +386,7 @@ class LogFile:
             metadata=self.metadata.log_metadata(),
             vehicle=codec.vehicle_from_proto(header.vehicle),
         )
-        log.validate(self.source)
+        log.validate(self.source, first_tick=start)
         if not ego_only:
             self._static_checked = True
             log.map, log.route_roadblock_ids = self.map, tuple(header.route_roadblock_ids)

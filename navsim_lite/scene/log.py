@@ -85,8 +85,10 @@ class Log:
     def agent_input(self, token: str):
         return self.scene(token).agent_input()
 
-    def validate(self, source: str | None = None) -> None:
-        """Raise `SceneLogError` naming the field and the problem for any inconsistency."""
+    def validate(self, source: str | None = None, first_tick: int = 0) -> None:
+        """Raise `SceneLogError` naming the field and the problem for any inconsistency. ``first_tick``:
+        the tick in its file of this log's first one, where it is a window of a longer log, so that
+        errors name the file's tick."""
         src = source or f"log {self.name!r}"
         t = self.num_ticks
         if t == 0:
@@ -95,18 +97,22 @@ class Log:
         if (steps == 0).any():
             i = int(np.flatnonzero(steps == 0)[0]) + 1
             raise SceneLogError(
-                src, "timestamps_us", f"duplicate timestamp {int(self.timestamps_us[i])} at tick {i}"
+                src,
+                "timestamps_us",
+                f"duplicate timestamp {int(self.timestamps_us[i])} at tick {first_tick + i}",
             )
         if (steps < 0).any():
             i = int(np.flatnonzero(steps < 0)[0]) + 1
             raise SceneLogError(
-                src, "timestamps_us", f"timestamps not sorted: {int(self.timestamps_us[i])} at tick {i}"
+                src,
+                "timestamps_us",
+                f"timestamps not sorted: {int(self.timestamps_us[i])} at tick {first_tick + i}",
             )
         for name in EGO_FIELDS:
             values = getattr(self.ego, name)
             if values.shape != (t,):
                 raise SceneLogError(src, f"ego.{name}", f"has shape {values.shape}, expected ({t},)")
-            _check_finite(src, f"ego.{name}", values)
+            _check_finite(src, f"ego.{name}", values[:, None], first_tick)
         n = self.tracks.num_objects
         if len(self.tracks.types) != n:
             raise SceneLogError(src, "tracks.types", f"has {len(self.tracks.types)} entries for {n} tracks")
@@ -120,7 +126,7 @@ class Log:
             if values.shape != (t, n):
                 raise SceneLogError(src, f"tracks.{name}", f"has shape {values.shape}, expected ({t}, {n})")
         for name in TRACK_FIELDS:
-            _check_finite(src, f"tracks.{name}", getattr(self.tracks, name)[self.tracks.valid])
+            _check_finite(src, f"tracks.{name}", getattr(self.tracks, name), first_tick, self.tracks)
         if self.traffic_lights.states.shape != (t, len(self.traffic_lights.ids)):
             raise SceneLogError(
                 src,
@@ -151,11 +157,18 @@ class Log:
                 )
 
 
-def _check_finite(source: str, where: str, values: np.ndarray) -> None:
+def _check_finite(
+    source: str, where: str, values: np.ndarray, first_tick: int, tracks: Tracks | None = None
+) -> None:
+    """``values (T, N)``: per tick, the ego's one value or the tracks' (only the valid ones checked)."""
     bad = ~np.isfinite(values)
+    if tracks is not None:
+        bad &= tracks.valid
     if bad.any():
+        tick, column = (int(i) for i in np.argwhere(bad)[0])
+        track = "" if tracks is None else f" of track {str(tracks.tokens[column])!r}"
         raise SceneLogError(
             source,
             where,
-            f"contains {values[bad][0]} (NaN or inf) at flat index {int(np.flatnonzero(bad)[0])}",
+            f"contains {values[tick, column]} (NaN or inf) at tick {first_tick + tick}{track}",
         )

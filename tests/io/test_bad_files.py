@@ -184,14 +184,15 @@ def test_non_finite_track_and_ego_values(small_log_path, tmp_path, value):
 
     edit = _edit_topic(TRACKS_TOPIC, pb.TrackStates, set_x, tick=45)
     path = rewrite(small_log_path, tmp_path / "track.mcap", edit=edit)
-    _both_reads(path, "^tracks.x$", r"contains -?(nan|inf)")
+    # the tick in the file, also where a token's window starts later (ticks 15..80 for TOKEN)
+    _both_reads(path, "^tracks.x$", r"contains -?(nan|inf) \(NaN or inf\) at tick 45 of track '[^']+'$")
 
     def set_yaw_rate(message):
         message.yaw_rate = value
 
     edit = _edit_topic(EGO_TOPIC, pb.EgoState, set_yaw_rate, tick=33)
     path = rewrite(small_log_path, tmp_path / "ego.mcap", edit=edit)
-    _both_reads(path, "^ego.yaw_rate$", r"contains -?(nan|inf)")
+    _both_reads(path, "^ego.yaw_rate$", r"contains -?(nan|inf) \(NaN or inf\) at tick 33$")
 
 
 def test_agent_input_checks_the_history_it_reads(small_log_path, tmp_path):
@@ -201,7 +202,7 @@ def test_agent_input_checks_the_history_it_reads(small_log_path, tmp_path):
     path = rewrite(
         small_log_path, tmp_path / "ego.mcap", edit=_edit_topic(EGO_TOPIC, pb.EgoState, set_x, tick=20)
     )
-    _assert_error(lambda: read_agent_input(path, TOKEN), path, "^ego.x$", "contains nan")
+    _assert_error(lambda: read_agent_input(path, TOKEN), path, "^ego.x$", "contains nan .* at tick 20$")
     path = rewrite(
         small_log_path, tmp_path / "gap.mcap", edit=lambda t, time, d: [] if t == EGO_TOPIC else [(time, d)]
     )
