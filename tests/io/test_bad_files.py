@@ -169,12 +169,12 @@ def test_undecodable_message(small_log_path, tmp_path):
 def test_unsorted_timestamps(small_log, small_log_path, tmp_path):
     t = small_log.timestamps_us
     path = _retime(small_log_path, tmp_path, {40: int(t[41]) + 1})  # tick 40 now after tick 41
-    _both_reads(path, "^timestamps_us$", "timestamps not sorted")
+    _both_reads(path, "^timestamps_us$", r"timestamps not sorted: \d+ at tick 41$")
 
 
 def test_duplicate_timestamps(small_log, small_log_path, tmp_path):
     path = _retime(small_log_path, tmp_path, {41: int(small_log.timestamps_us[40])})
-    _both_reads(path, "^timestamps_us$", "duplicate timestamp")
+    _both_reads(path, "^timestamps_us$", r"duplicate timestamp \d+ at tick 41$")
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
