@@ -251,3 +251,19 @@ def test_a_hostile_benchmark_id_cannot_write_outside_out(tmp_path):
     assert [p.name for p in (out / "imported").glob("*.mcap")] == ["____________escaped_x-ego10.mcap"]
     bad_split = _cli("scenes", "import", "commonroad", source, "--out", out, "--split", "../up")
     assert bad_split.returncode == 1 and "--split '../up': use letters" in bad_split.stderr
+
+
+def test_eval_in_which_every_token_failed_prints_its_result_and_exits_1(tmp_path, scene_dir):
+    out = tmp_path / "run"
+    result = _cli(
+        *["eval", "--agent", "tests.evaluation.helpers:WrongShapeAgent", "--scenes", scene_dir],
+        *["--limit", "3", "--no-progress", "--cache", tmp_path / "cache", "--out", out],
+    )
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.strip().splitlines() == [
+        f"error: every token failed; the reasons are in {out / 'scores.csv'}'s error column"
+    ]
+    assert "wrong_shape: PDMS n/a on the first 3 tokens of" in result.stdout
+    assert ": 0 of 3 tokens scored, 3 failed" in result.stdout
+    assert (out / "summary.json").is_file()  # the run is complete, with the reasons
+    assert (out / "scores.csv").read_text().count("compute_trajectory returned a ndarray") == 3
