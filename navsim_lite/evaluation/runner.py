@@ -66,8 +66,14 @@ class EvaluationConfig:
     progress: bool = True
     limit: int | None = None  # evaluate only the first N tokens (smoke runs)
     token_timeout_s: float = DEFAULT_TOKEN_TIMEOUT_S  # a chunk may take this long per token
-    # Run the agent in a worker process even with one worker, so that a crash of the agent's process costs
-    # only its chunk (the CLI does); more than one worker are always processes.
+    # Run the agent in a worker process even with one worker, so that a crash of the agent's process
+    # (os._exit, a segfault) costs only its chunk; more than one worker are always processes. The CLI, whose
+    # agents are foreign code, always isolates. The library does not by default, for what a spawned worker
+    # asks of its caller: a fixed start-up cost (constant_velocity on the bundled mini split, 108 tokens:
+    # 4.3 s in process, 9.8 s isolated, on 2 busy cores), a main module guarded by ``if __name__ ==
+    # "__main__"``, and an agent the worker can import (a class defined in a notebook or ``python -c``, as
+    # ``__main__:Name``, is not). In process, a hang still times out (SIGALRM, on the main thread) and an
+    # exception, SystemExit or KeyboardInterrupt still fails its token only; os._exit ends the caller.
     isolate: bool = False
 
 

@@ -3,6 +3,11 @@ reason, and the scores are the same for any worker count (issue 18 items 2, 4, 5
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from navsim_lite.evaluation import EvaluationConfig, evaluate
@@ -11,6 +16,7 @@ from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
 from tests.evaluation.helpers import fake_scorer_factory, make_logs
 
+REPO_ROOT = Path(__file__).resolve().parents[2]
 HOSTILE = "tests.evaluation.helpers:HostileAgent"
 BAD_TOKEN = "log-2.0025"  # in chunk 4 of 7 (chunk_size 4)
 
@@ -47,6 +53,30 @@ def test_a_dying_worker_costs_its_chunk_and_is_replaced(tmp_path, action, reason
     assert summary["num_scenes"] == 28 and summary["num_failed"] == 4 + 1  # + the fake scorer's own failure
     _, alone = _run(tmp_path, "one", action, workers=1, isolate=True)
     assert alone == rows  # the same rows for one and two workers
+
+
+def test_the_library_runs_one_worker_in_process_unless_asked_to_isolate(tmp_path):
+    """The library's default (``isolate=False``, see `EvaluationConfig.isolate`): an agent's os._exit ends
+    the caller's process, as any code it calls may; the CLI and ``isolate=True`` survive it."""
+    script = (
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from tests.evaluation.test_hostile_agents import _run\n"
+        "if __name__ == '__main__':\n"
+        "    _run(Path(sys.argv[1]), 'in-process', 'exit')\n"
+        "    print('not reached')\n"
+    )
+    ended = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path)],
+        cwd=REPO_ROOT,
+        env=dict(os.environ, PYTHONPATH=str(REPO_ROOT)),
+        capture_output=True,
+        text=True,
+    )
+    assert ended.returncode == 3 and "not reached" not in ended.stdout, ended.stderr
+    assert not (tmp_path / "in-process" / "summary.json").exists()
+    summary, rows = _run(tmp_path, "isolated", "exit", isolate=True)
+    assert rows[BAD_TOKEN]["error"] == "worker died: exit code 3" and summary["num_failed"] == 4 + 1
 
 
 @pytest.mark.parametrize("workers", [1, 2])
