@@ -55,7 +55,7 @@ def build(
     tokens = source.tokens()
     feature_cache = FeatureCache(cache)
     columns = (
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TextColumn("tokens"),

@@ -30,6 +30,7 @@ def generate_command(
     import time
 
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -44,7 +45,7 @@ def generate_command(
     total = split_spec(split).default_logs if logs is None else logs
     start = time.perf_counter()
     with Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -63,7 +64,7 @@ def generate_command(
     console = Console()
     for result in results:
         if result.error:
-            console.print(f"[yellow]dropped[/yellow] {result.error}")
+            console.print(f"[yellow]dropped[/yellow] {escape(result.error)}")
     made = sum(r.generated and r.error is None for r in results)
     ok = sum(r.error is None for r in results)
     console.print(
@@ -89,7 +90,7 @@ def list_command(
             table.add_row(
                 name, str(scene_set.log_path(name).relative_to(scene_set.root)), meta.source, str(meta.seed)
             )
-        console = Console()
+        console = Console(markup=False)  # log names and sources are the files' strings
         console.print(table)
         for split in scene_set.splits():
             console.print(f"split {split}: {len(scene_set.tokens(split))} tokens")
@@ -133,7 +134,7 @@ def info_command(
             f"{row['objects_per_token']:.1f}",
             f"{row['median_speed']:.1f} m/s",
         )
-    console = Console()
+    console = Console(markup=False)  # split names are the index's strings
     console.print(f"scene set {root}")
     console.print(table)
 

@@ -14,7 +14,7 @@ def _run_with_progress(total: int, run):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(
-        TextColumn("{task.description}"),
+        TextColumn("{task.description}", markup=False),  # file names
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -56,7 +56,7 @@ def _print_summaries(summaries) -> None:
             f"{sum(len(f.human_overlapping) for f in files)} ({sum(len(f.human_at_fault) for f in files)})",
             f"{seconds:.2f}",
         )
-    Console().print(table)
+    Console(markup=False).print(table)
 
 
 @scenes_app.command("import")

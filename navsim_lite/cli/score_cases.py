@@ -44,6 +44,7 @@ def score_cases_command(
     import tempfile
 
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import track
     from rich.table import Table
 
@@ -53,7 +54,9 @@ def score_cases_command(
 
     get_profile(profile)
     files = _case_files(paths)
-    console = Console(stderr=True, width=max(Console(stderr=True).width, 130))
+    console = Console(
+        stderr=True, width=max(Console(stderr=True).width, 130), markup=False
+    )  # paths, case names
     lines: list[str] = []
     failures: list[str] = []
     table = Table(
@@ -125,7 +128,9 @@ def score_cases_command(
         raise InputError(failures[0])
     if failures:
         for failure in failures:
-            console.print(f"[red]error[/red]: {failure}", markup=True, highlight=False, soft_wrap=True)
+            console.print(
+                f"[red]error[/red]: {escape(failure)}", markup=True, highlight=False, soft_wrap=True
+            )
         raise InputError(f"{len(failures)} of {len(files)} case(s) failed")
     if mismatches:
         raise InputError(f"--check: {mismatches} tolerance(s) not met")

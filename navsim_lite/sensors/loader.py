@@ -63,9 +63,10 @@ def render_sensor_messages(
     renderer = SensorRenderer(log, backend=backend)
     ticks = range(0, log.num_ticks, FRAME_STRIDE) if ticks is None else sorted(set(ticks))
     if progress:
+        from rich.markup import escape
         from rich.progress import track
 
-        ticks = track(ticks, description=f"sensors {log.name}", transient=True)
+        ticks = track(ticks, description=escape(f"sensors {log.name}"), transient=True)
     messages = []  # time order, camera before LiDAR at each tick, as write_log merges them
     for tick in ticks:
         frame = renderer.render(tick)

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory, make_logs
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONSOLE_SCRIPT = Path(sys.executable).with_name("navsim-lite")
 PARITY_CASES = REPO_ROOT.parent / "shared" / "parity" / "cases"
@@ -267,3 +269,33 @@ def test_eval_in_which_every_token_failed_prints_its_result_and_exits_1(tmp_path
     assert ": 0 of 3 tokens scored, 3 failed" in result.stdout
     assert (out / "summary.json").is_file()  # the run is complete, with the reasons
     assert (out / "scores.csv").read_text().count("compute_trajectory returned a ndarray") == 3
+
+
+class MarkupNameAgent(NoisyAgent):
+    name = "x[/][/]"  # as rich markup: the bar's label "x", or MarkupError for the tag that closes nothing
+
+
+def test_user_strings_reach_rich_as_text(tmp_path, capsys):
+    """Agent names, file and case names go to progress bars and tables as they are, not as markup."""
+    from navsim_lite.evaluation import EvaluationConfig, evaluate
+    from navsim_lite.evaluation.sources import LogsSource
+    from navsim_lite.registry import AgentSpec
+
+    summary = evaluate(
+        EvaluationConfig(
+            agent=AgentSpec(f"{__name__}:MarkupNameAgent"),
+            source=LogsSource(make_logs()),
+            scorer_factory=fake_scorer_factory,
+            out_dir=tmp_path / "run",
+            progress=True,
+        )
+    )
+    assert summary["agent"] == "x[/][/]" and "x[/][/] " in capsys.readouterr().out
+    cases = tmp_path / "cases[bold]"  # markup would swallow the tag and embolden the rest
+    cases.mkdir()
+    for name in ("one.json", "two.json"):
+        (cases / name).write_text("{}")
+    scored = _cli("score-cases", cases)
+    assert scored.returncode == 1 and "Traceback" not in scored.stderr, scored.stderr
+    assert f"error: {cases / 'one.json'}" in scored.stderr, scored.stderr
+    assert "error: 2 of 2 case(s) failed" in scored.stderr
