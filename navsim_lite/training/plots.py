@@ -7,8 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from navsim_lite.io.atomic import atomic_write
+from navsim_lite.scenes.plot import literal_text
 
 
+@literal_text  # the title is the agent's name and the legend its loss terms: user strings
 def write_training_plot(path: Path, epochs: Sequence[Mapping[str, Any]], title: str) -> None:
     """``epochs``: the per-epoch records of train.json (``train_loss`` and, where validated, ``val``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
