@@ -70,12 +70,21 @@ def _replica_fields(run: RunResult) -> dict[str, Any]:
     }
 
 
+def _same_settings(a: Any, b: Any) -> bool:
+    """Configurations agree on every field both have: a field that one run's code did not know yet (or no
+    longer knew) cannot have made its runs differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return all(_same_settings(a[key], b[key]) for key in a.keys() & b.keys())
+    return a == b
+
+
 def _check_seed_replicas(agent: str, runs: Sequence[RunResult]) -> None:
     shared = _replica_fields(runs[0])
     identities: dict[tuple, RunResult] = {}
     for run in runs:
         for what, value in _replica_fields(run).items():
-            if value != shared[what]:
+            same = _same_settings(value, shared[what]) if what == "agent config" else value == shared[what]
+            if not same:
                 raise InputError(
                     f"--seeds-group-by agent: runs {runs[0].path} and {run.path} of {agent!r} differ in their "
                     f"{what}, so they are not seed replicas"

@@ -88,6 +88,20 @@ def test_seed_groups_refuse_runs_that_are_not_replicas(runs, capsys):
     assert code == 1 and "expected one of agent" in err
 
 
+def test_a_config_field_only_one_run_knows_does_not_split_seed_replicas(runs, tmp_path, capsys):
+    """A field added to (or dropped from) the config class between two runs cannot have made them differ."""
+    import shutil
+
+    older = tmp_path / "noisy1_older_code"
+    shutil.copytree(runs / "noisy1", older)
+    summary = _summary(older)
+    summary["agent_config"]["a_field_since_removed"] = 32
+    (older / "summary.json").write_text(json.dumps(summary))
+    code, out, err = _table(capsys, runs / "noisy0", older, "--seeds-group-by", "agent")
+    assert code == 0, err
+    assert "| noisy | 2 |" in out
+
+
 def test_paired_comparison(runs, capsys):
     code, out, _ = _table(capsys, runs / "cv", runs / "noisy0", "--paired", "constant_velocity", "noisy")
     assert code == 0
