@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import ego_coords, track_corners
+from navsim_lite.geometry.boxes import corners_of_boxes, ego_coords
 from navsim_lite.scene import DrivingCommand, MapLayer, Scene, TrackType, TrafficLightStatus
 
 AREA_STYLE = {
@@ -90,7 +90,7 @@ def draw_scene(ax, scene: Scene, view=None, radius_m: float = 60.0) -> int:
             line(lane.centerline, color="#17becf", lw=2.5, alpha=0.25, zorder=5)
     tracks = scene.tracks
     valid = np.flatnonzero(tracks.valid[i])
-    corners = track_corners(tracks.boxes(i)[valid])
+    corners = corners_of_boxes(tracks.boxes(i)[valid])
     for j, box in zip(valid, corners, strict=True):
         colour = TRACK_COLOURS.get(TrackType(int(tracks.types[j])), "#7f7f7f")
         ax.add_patch(

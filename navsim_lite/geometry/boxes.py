@@ -43,11 +43,6 @@ def box_corners(
     return corners
 
 
-def track_corners(boxes: np.ndarray) -> np.ndarray:
-    """``(..., 4, 2)`` corners of boxes ``(..., 5)`` (x, y, heading, length, width)."""
-    return box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
-
-
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
     """Ego footprint ``(..., 5, 2)``: FL, RL, RR, FR and the box centre, from rear-axle poses ``(..., >=3)``."""
     headings = poses[..., 2]
@@ -108,17 +103,23 @@ def _projection_separates(a, b, axis_x, axis_y) -> bool:
 
 
 @njit(cache=True)
+def _edges_separate(rectangle, a, b) -> bool:
+    """Whether the normal (-dy, dx) of edge 0 -> 1 or 1 -> 2 of ``rectangle`` separates a and b."""
+    separated = False
+    for e in range(2):
+        dx = rectangle[e + 1, 0] - rectangle[e, 0]
+        dy = rectangle[e + 1, 1] - rectangle[e, 1]
+        if _projection_separates(a, b, -dy, dx):
+            separated = True
+    return separated
+
+
+@njit(cache=True)
 def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # two calls, not a loop over (a[i], b[i]): a and b may differ in type (a broadcast input is read-only)
     out = np.empty(len(a), dtype=np.bool_)
     for i in range(len(a)):
-        overlap = True
-        for rectangle in (a[i], b[i]):
-            for e in range(2):  # normals (-dy, dx) of the edges 0 -> 1 and 1 -> 2
-                dx = rectangle[e + 1, 0] - rectangle[e, 0]
-                dy = rectangle[e + 1, 1] - rectangle[e, 1]
-                if _projection_separates(a[i], b[i], -dy, dx):
-                    overlap = False
-        out[i] = overlap
+        out[i] = not (_edges_separate(a[i], a[i], b[i]) | _edges_separate(b[i], a[i], b[i]))
     return out
 
 

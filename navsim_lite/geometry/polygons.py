@@ -443,3 +443,52 @@ def distance_to_polygon(points: np.ndarray, polygon) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     dist = np.min([distance_to_ring(points, ring) for ring in polygon.rings], axis=0)
     return np.where(points_in_polygon(points, polygon), 0.0, dist)
+
+
+class PolygonSet:
+    """Many polygons with bounding boxes, for even-odd point queries over all of them at once (the
+    importers' map checks)."""
+
+    def __init__(self, polygons):
+        self.polygons = list(polygons)
+        bounds = np.array([p.bounds() for p in self.polygons]).reshape(-1, 4)
+        self.lo, self.hi = bounds[:, :2], bounds[:, 2:]
+
+    def __len__(self) -> int:
+        return len(self.polygons)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """``(P, K)`` bool: point p lies inside polygon k."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        out = np.zeros((len(points), len(self.polygons)), dtype=bool)
+        in_box = ((points[:, None, :] >= self.lo) & (points[:, None, :] <= self.hi)).all(axis=-1)
+        for k in np.flatnonzero(in_box.any(axis=0)):
+            rows = np.flatnonzero(in_box[:, k])
+            out[rows, k] = points_in_polygon(points[rows], self.polygons[k])
+        return out
+
+    def contains_any(self, points: np.ndarray) -> np.ndarray:
+        return self.contains(points).any(axis=1)
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray | None:
+    """Counter-clockwise hull ring of ``(P, 2)`` points, or None when they are (nearly) collinear."""
+    from scipy.spatial import (  # only the importers need it: keep scoring's import light
+        ConvexHull,
+        QhullError,
+    )
+
+    points = np.unique(np.round(np.asarray(points, dtype=np.float64), 6), axis=0)
+    if len(points) < 3:
+        return None
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return None
+    return points[hull.vertices]
+
+
+def ring_area(ring: np.ndarray) -> float:
+    """Shoelace area of a closed ring ``(K, 2)``."""
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))

@@ -261,3 +261,36 @@ def polyline_headings(points: np.ndarray) -> np.ndarray:
     diff = np.diff(points, axis=0)
     headings = np.arctan2(diff[:, 1], diff[:, 0])
     return np.concatenate([headings, headings[-1:]])
+
+
+# Vertex tangents by central differences (np.gradient), for map import: smoother than the segment headings
+# above on densely sampled, noisy centrelines.
+
+
+def vertex_normals(line: np.ndarray) -> np.ndarray:
+    """Unit left normals ``(N, 2)`` at the vertices of a polyline (averaged over adjacent segments)."""
+    tangents = np.gradient(line, axis=0)
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-9)
+    return np.stack([-tangents[:, 1], tangents[:, 0]], axis=1)
+
+
+def vertex_headings(line: np.ndarray) -> np.ndarray:
+    """Direction ``(N,)`` of a polyline at each vertex (averaged over adjacent segments)."""
+    tangents = np.gradient(line, axis=0)
+    return np.arctan2(tangents[:, 1], tangents[:, 0])
+
+
+def resample_polyline(line: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` metres along a polyline, both ends kept."""
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return line[:1].copy()
+    samples = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / spacing)) + 1))
+    return np.stack([np.interp(samples, s, line[:, 0]), np.interp(samples, s, line[:, 1])], axis=1)
+
+
+def drop_repeated_points(line: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
+    """The polyline without vertices closer than ``tolerance`` to their predecessor."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(line, axis=0), axis=1) > tolerance])
+    return line[keep]

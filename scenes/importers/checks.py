@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from navsim_lite.geometry.boxes import box_corners, corners_of_boxes, rectangles_overlap
 from navsim_lite.scene import Log, parse_token
 from navsim_lite.scenes.importers.convert import ego_centres
-from navsim_lite.scenes.importers.geometry import box_corners, boxes_overlap
 from navsim_lite.scenes.importers.mapping import MapIndex
 
 SCORING_HORIZON_TICKS = 40  # 4 s at 10 Hz, as the scorer simulates
@@ -51,19 +51,19 @@ def _bumper(centres: np.ndarray, length: float, width: float, sign: float) -> np
     offset = sign * (length - EDGE_DEPTH) / 2
     x = centres[:, 0] + offset * np.cos(centres[:, 2])
     y = centres[:, 1] + offset * np.sin(centres[:, 2])
-    return box_corners(x, y, centres[:, 2], EDGE_DEPTH, width)
+    return box_corners(np.stack([x, y], axis=-1), centres[:, 2], EDGE_DEPTH / 2, width / 2)
 
 
 def check_human(log: Log, tokens: list[str], index: MapIndex) -> HumanCheck:
     centres = ego_centres(log)
     length, width = log.vehicle.length, log.vehicle.width
-    corners = box_corners(centres[:, 0], centres[:, 1], centres[:, 2], length, width)  # (T, 4, 2)
+    corners = box_corners(centres[:, :2], centres[:, 2], length / 2, width / 2)  # (T, 4, 2)
     corner_on = index.drivable.contains_any(corners.reshape(-1, 2)).reshape(-1, 4).all(axis=1)  # (T,)
     tracks = log.tracks
-    other = box_corners(tracks.x, tracks.y, tracks.heading, tracks.length, tracks.width)  # (T, N, 4, 2)
-    overlap = boxes_overlap(corners[:, None], other) & tracks.valid  # (T, N)
-    front = boxes_overlap(_bumper(centres, length, width, 1.0)[:, None], other)
-    rear = boxes_overlap(_bumper(centres, length, width, -1.0)[:, None], other)
+    other = corners_of_boxes(np.stack([tracks.x, tracks.y, tracks.heading, tracks.length, tracks.width], -1))
+    overlap = rectangles_overlap(corners[:, None], other) & tracks.valid  # (T, N)
+    front = rectangles_overlap(_bumper(centres, length, width, 1.0)[:, None], other)
+    rear = rectangles_overlap(_bumper(centres, length, width, -1.0)[:, None], other)
     ego_speed = np.hypot(log.ego.vx, log.ego.vy)
     track_speed = np.hypot(tracks.vx, tracks.vy)
     result = HumanCheck(tokens=len(tokens))

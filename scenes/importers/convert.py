@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import savgol_filter
 
+from navsim_lite.geometry.boxes import box_corners
+from navsim_lite.geometry.polylines import drop_repeated_points, resample_polyline
 from navsim_lite.geometry.se2 import rotate_vectors, wrap_angle
 from navsim_lite.scene import (
     FUTURE_TICKS,
@@ -20,7 +22,6 @@ from navsim_lite.scene import (
     VehicleParameters,
 )
 from navsim_lite.scene import PACIFICA as _PACIFICA
-from navsim_lite.scenes.importers.geometry import box_corners, drop_repeated_points, resample_polyline
 from navsim_lite.scenes.importers.mapping import MapIndex
 
 DT = 0.1  # s; every supported source records at 10 Hz
@@ -306,11 +307,10 @@ def covered_tokens(log: Log, index: MapIndex, matched: list[str | None]) -> tupl
         return [], Counter({DROP_NO_MAP: len(log.token_ticks())})
     centres = ego_centres(log)
     core = box_corners(
-        centres[:, 0],
-        centres[:, 1],
+        centres[:, :2],
         centres[:, 2],
-        max(log.vehicle.length - 2 * COVERAGE_MARGIN, 0.0),
-        max(log.vehicle.width - 2 * COVERAGE_MARGIN, 0.0),
+        max(log.vehicle.length - 2 * COVERAGE_MARGIN, 0.0) / 2,
+        max(log.vehicle.width - 2 * COVERAGE_MARGIN, 0.0) / 2,
     )  # (T, 4, 2)
     points = np.concatenate([centres[:, None, :2], core], axis=1)  # (T, 5, 2)
     on_map = index.drivable.contains_any(points.reshape(-1, 2)).reshape(len(centres), -1).all(axis=1)

@@ -8,15 +8,10 @@ from collections import defaultdict
 
 import numpy as np
 
+from navsim_lite.geometry.polygons import PolygonSet, convex_hull, points_in_polygon
+from navsim_lite.geometry.polylines import resample_polyline, vertex_headings
 from navsim_lite.geometry.se2 import wrap_angle
 from navsim_lite.scene import DRIVABLE_LAYERS, Lane, Map, MapArea, MapLayer, Polygon, Roadblock
-from navsim_lite.scenes.importers.geometry import (
-    PolygonSet,
-    convex_hull,
-    points_in_polygon,
-    polyline_headings,
-    resample_polyline,
-)
 
 # Two lanes share a boundary when their facing boundaries' end points agree within this distance (m).
 SHARED_BOUNDARY_TOLERANCE = 0.5
@@ -208,7 +203,7 @@ class MapIndex:
         self.drivable = PolygonSet([poly for layer in DRIVABLE_LAYERS for _, poly in map_.polygons_of(layer)])
         self._samples = {i: resample_polyline(map_.lanes[i].centerline, 1.0) for i in self.lane_ids}
         self._headings = {
-            i: polyline_headings(s) if len(s) > 1 else np.zeros(1) for i, s in self._samples.items()
+            i: vertex_headings(s) if len(s) > 1 else np.zeros(1) for i, s in self._samples.items()
         }
 
     def lane_heading_at(self, lane_id: str, point: np.ndarray) -> float:

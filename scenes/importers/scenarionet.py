@@ -12,6 +12,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from navsim_lite.errors import SceneLogError
+from navsim_lite.geometry.polygons import points_in_polygon, ring_area
+from navsim_lite.geometry.polylines import vertex_normals
 from navsim_lite.geometry.se2 import wrap_angle
 from navsim_lite.scene import (
     TICK_US,
@@ -36,7 +38,6 @@ from navsim_lite.scenes.importers.convert import (
     safe_log_name,
     vehicle_of_size,
 )
-from navsim_lite.scenes.importers.geometry import points_in_polygon, polyline_normals, ring_area
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections
 from navsim_lite.scenes.importers.safe_pickle import load_pickle
 
@@ -263,7 +264,7 @@ def build_map(source: str, features: dict, name: str) -> Map:
         near = [widths[k] for k in (*successors[key], *predecessors[key]) if k in widths]
         width = widths.get(key) or (float(np.median(near)) if near else DEFAULT_LANE_WIDTH)
         width = float(np.clip(width, 2.0, 6.0))
-        normals = polyline_normals(line)
+        normals = vertex_normals(line)
         left, right = line + normals * width / 2, line - normals * width / 2
         is_lane = key in polygons
         lanes[key] = Lane(

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_filter
 
-from navsim_lite.geometry.boxes import convex_overlap, ego_coords, track_corners
+from navsim_lite.geometry.boxes import convex_overlap, corners_of_boxes, ego_coords
 from navsim_lite.geometry.polygons import PolygonIndex
 from navsim_lite.scene import DRIVABLE_LAYERS, Log, TrafficLightStatus, VehicleParameters
 
@@ -106,7 +106,7 @@ def check_log(log: Log) -> list[str]:
     tracks = log.tracks
     if tracks.num_objects:
         boxes = np.stack([tracks.x, tracks.y, tracks.heading, tracks.length, tracks.width], axis=-1)
-        overlap = convex_overlap(corners[:, None], track_corners(boxes)) & tracks.valid
+        overlap = convex_overlap(corners[:, None], corners_of_boxes(boxes)) & tracks.valid
         if overlap.any():
             t, j = np.argwhere(overlap)[0]
             problems.append(f"ego overlaps track {tracks.tokens[j]} at tick {int(t)}")

@@ -12,9 +12,9 @@ import numpy as np
 from navsim_lite.geometry.boxes import convex_overlap
 from navsim_lite.scene import EgoStates, Map, MapLayer, Tracks, TrackType, VehicleParameters
 from navsim_lite.scenes.synthetic.invariants import (
+    corners_of_boxes,
     ego_corners,
     inside_any,
-    track_corners,
 )
 
 PROBABILITY = 0.15
@@ -53,12 +53,12 @@ def maybe_add_jaywalker(
     boxes = np.zeros((num_ticks, 5))
     boxes[:, :2], boxes[:, 2] = xy, heading
     boxes[:, 3], boxes[:, 4] = SIZE[0] + 2 * CLEARANCE_M, SIZE[1] + 2 * CLEARANCE_M
-    padded = track_corners(boxes)[walking]
+    padded = corners_of_boxes(boxes)[walking]
     ego_box = ego_corners(ego.x, ego.y, ego.heading, vehicle)[walking]
     if convex_overlap(padded, ego_box).any():
         return tracks
     others = np.stack([tracks.x, tracks.y, tracks.heading, tracks.length, tracks.width], axis=-1)[walking]
-    if (convex_overlap(padded[:, None], track_corners(others)) & tracks.valid[walking]).any():
+    if (convex_overlap(padded[:, None], corners_of_boxes(others)) & tracks.valid[walking]).any():
         return tracks
     column = {
         "x": xy[:, 0], "y": xy[:, 1], "heading": np.full(num_ticks, heading),

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from navsim_lite.errors import SceneLogError
+from navsim_lite.geometry.boxes import corners_of_boxes, rectangles_overlap
+from navsim_lite.geometry.polygons import PolygonSet, points_in_polygon
 from navsim_lite.scene import DrivingCommand, Lane, MapLayer, Polygon, TrackType, TrafficLightStatus
 from navsim_lite.scenes.importers import commonroad, import_file
 from navsim_lite.scenes.importers.checks import check_human
@@ -21,7 +23,6 @@ from navsim_lite.scenes.importers.convert import (
     driving_commands,
     motion_from_positions,
 )
-from navsim_lite.scenes.importers.geometry import PolygonSet, box_corners, boxes_overlap, points_in_polygon
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections, lane_polygon
 from navsim_lite.scenes.importers.safe_pickle import load_pickle, loads
 from tests.fixtures.openscene_fixture import FRAME_US, SPEED, ego_pose, write_openscene_log
@@ -69,10 +70,13 @@ def test_points_in_polygon_respects_holes_and_polygon_set():
 
 
 def test_boxes_overlap_separating_axis():
-    a = box_corners(0.0, 0.0, 0.0, 4.0, 2.0)
-    assert boxes_overlap(a, box_corners(3.9, 0.0, 0.0, 4.0, 2.0))
-    assert not boxes_overlap(a, box_corners(4.1, 0.0, 0.0, 4.0, 2.0))
-    assert not boxes_overlap(a, box_corners(3.0, 2.2, np.pi / 2, 1.0, 1.0))
+    def box(x, y, heading, length, width):
+        return corners_of_boxes(np.array([x, y, heading, length, width]))
+
+    a = box(0.0, 0.0, 0.0, 4.0, 2.0)
+    assert rectangles_overlap(a, box(3.9, 0.0, 0.0, 4.0, 2.0))
+    assert not rectangles_overlap(a, box(4.1, 0.0, 0.0, 4.0, 2.0))
+    assert not rectangles_overlap(a, box(3.0, 2.2, np.pi / 2, 1.0, 1.0))
 
 
 def _straight_lane(lane_id, y_right, length=100.0, x0=0.0, **kwargs) -> Lane:
