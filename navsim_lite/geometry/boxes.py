@@ -251,6 +251,57 @@ def convex_distance(corners_a: np.ndarray, corners_b: np.ndarray) -> np.ndarray:
     return np.where(convex_overlap(a, b), 0.0, dist)
 
 
+@njit(cache=True)
+def _point_to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    ex, ey = bx - ax, by - ay
+    rx, ry = px - ax, py - ay
+    t = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-12), 0.0), 1.0)
+    return np.hypot(rx - t * ex, ry - t * ey)
+
+
+@njit(cache=True)
+def rectangle_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """`convex_distance` of two rectangles ``(4, 2)``, compiled, for loops over many pairs: 0 where they
+    touch, else the smallest corner-to-edge distance either way."""
+    if not (_edges_separate(a, a, b) or _edges_separate(b, a, b)):
+        return 0.0
+    best = np.inf
+    for i in range(4):
+        for j in range(4):
+            k = (j + 1) % 4
+            best = min(best, _point_to_segment(a[i, 0], a[i, 1], b[j, 0], b[j, 1], b[k, 0], b[k, 1]))
+            best = min(best, _point_to_segment(b[i, 0], b[i, 1], a[j, 0], a[j, 1], a[k, 0], a[k, 1]))
+    return best
+
+
+@njit(cache=True)
+def nearest_boxes(ego_corners, ego_centres, ego_radius: float, corners, centres, radius, usable, group):
+    """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
+    4, 2)`` with centres ``(R, T, 2)`` at step t against the usable objects of frame t of scene
+    ``group[r]`` (``corners (S, F, N, 4, 2)``, ``centres (S, F, N, 2)``, ``radius``/``usable (S, F, N)``).
+    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (-1 there).
+    A pair is measured only if its bounding circles could beat the row's best so far, so the cost is
+    about that of the circle test."""
+    num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
+    distance = np.full(num_rows, np.inf)
+    step = np.full(num_rows, -1, dtype=np.int64)
+    nearest = np.full(num_rows, -1, dtype=np.int64)
+    for r in range(num_rows):
+        s = group[r]
+        for t in range(num_steps):
+            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
+            for n in range(centres.shape[2]):
+                if not usable[s, t, n]:
+                    continue
+                apart = np.hypot(centres[s, t, n, 0] - ex, centres[s, t, n, 1] - ey)
+                if apart - radius[s, t, n] - ego_radius >= distance[r]:
+                    continue  # a lower bound of the box distance: this pair cannot come closer
+                d = rectangle_distance(ego_corners[r, t], corners[s, t, n])
+                if d < distance[r]:
+                    distance[r], step[r], nearest[r] = d, t, n
+    return distance, step, nearest
+
+
 def ego_box(pose: np.ndarray, v) -> np.ndarray:
     """The (x, y, heading, length, width) box ``(..., 5)`` of vehicle ``v`` (`VehicleParameters`) at
     rear-axle ``pose (..., 3)``."""

@@ -13,11 +13,13 @@ and the shared ego geometry of `ProposalRows` (each computed once, on first use)
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from navsim_lite.errors import InputError
 from navsim_lite.metrics import epdms, pdms
-from navsim_lite.metrics.base import Explanation, MetricOutput
+from navsim_lite.metrics.base import Explanation, MetricOutput, seconds
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 from navsim_lite.scoring.pack import ScenePack, scene_pack
 from navsim_lite.scoring.results import ScoreResult
@@ -108,7 +110,7 @@ def score_rows(
     )  # fmt: skip
     zero = np.where(valid, 1.0, 0.0)
     terms: dict[str, MetricOutput] = {}
-    details: dict[str, np.ndarray] = {"ego_areas": rows.ego_areas}
+    details: dict[str, Any] = {"ego_areas": rows.ego_areas}
     for metric in formula.METRICS:
         output = metric.evaluate(rows, terms)
         values = output.values
@@ -124,6 +126,8 @@ def score_rows(
             explanations[row].append(explanation)
     for i in np.flatnonzero(~valid):
         explanations[i] = [Explanation("valid", None, None, reasons[i] or "invalid proposal")]
+    if explain:
+        details["clearance_m"], details["closest_approach"] = _closest_approach(rows)
     named = {name: columns.pop(name) for name in list(columns) if name in ScoreResult.__dataclass_fields__}
     if version == "v2":
         named["epdms"] = score * zero
@@ -138,6 +142,19 @@ def score_rows(
         **named,
         **details,
     )
+
+
+def _closest_approach(rows: ProposalRows) -> tuple[np.ndarray, list[str | None]]:
+    """Clearance ``(R,)`` (NaN on invalid rows) and its one-line description per row."""
+    distance, step, nearest = rows.closest_approach()
+    distance = np.where(rows.valid, distance, np.nan)
+    texts: list[str | None] = [None] * rows.num_rows
+    for r in np.flatnonzero(nearest >= 0):
+        if rows.valid[r]:
+            token, type_name = rows.describe(r, nearest[r])
+            at = seconds(step[r], rows.interval_s)
+            texts[r] = f"closest approach {distance[r]:.2f} m to {type_name} {token} at {at} s"
+    return distance, texts
 
 
 def scene_initial_state(scene: ScoringScene) -> np.ndarray:

@@ -50,6 +50,10 @@ class ScoreResult:
     history_comfort: np.ndarray | None = None
     extended_comfort: np.ndarray | None = None
     epdms: np.ndarray | None = None
+    # with explanations only: the exact smallest ego-object distance over the horizon (inf: no object, NaN:
+    # invalid row) and, per row, "closest approach 0.4 m to VEHICLE obj12 at 2.3 s" (None: nothing to say)
+    clearance_m: np.ndarray | None = None
+    closest_approach: list[str | None] | None = None
     reference: ScoreResult | None = field(default=None, repr=False)
     # columns ``(P,)`` of metrics beyond NAVSIM's, by name, in evaluation order (a metric module added to
     # a score formula's list lands here)

@@ -10,7 +10,7 @@ from functools import cached_property
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import circles_touch, ego_coords, rectangles_overlap
+from navsim_lite.geometry.boxes import circles_touch, ego_coords, nearest_boxes, rectangles_overlap
 from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA, ego_area_flags
 from navsim_lite.scene.tracks import TrackType
 from navsim_lite.scene.vehicle import VehicleParameters
@@ -152,6 +152,15 @@ class ProposalRows:
                 boxes_at(r, q), pack.corners[self.row_scene[r], frames[q], n]
             )
         return contacts
+
+    def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The exact smallest distance ``(R,)`` between each row's ego box and the objects of its scene at
+        the same step over the horizon (inf where there are none), and its step and object ``(R,)`` (-1)."""
+        pack = self.pack
+        return nearest_boxes(
+            self.ego_boxes, self.centres, self.ego_radius, pack.corners, pack.centres, pack.radius,
+            pack.usable, self.row_scene,
+        )  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""

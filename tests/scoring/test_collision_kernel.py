@@ -1,11 +1,17 @@
 """An independent check of the scorer's collision kernel against python-fcl (a well-kept collision
-library): random oriented boxes, thousands of pairs; the separating-axis overlap and the planner's
-convex distance agree with fcl on every pair."""
+library): random oriented boxes, thousands of pairs; the separating-axis overlap, the planner's convex
+distance and the compiled rectangle distance behind the scorer's clearance column agree with fcl on every
+pair."""
 
 import numpy as np
 import pytest
 
-from navsim_lite.geometry.boxes import convex_distance, corners_of_boxes, rectangles_overlap
+from navsim_lite.geometry.boxes import (
+    convex_distance,
+    corners_of_boxes,
+    rectangle_distance,
+    rectangles_overlap,
+)
 
 fcl = pytest.importorskip("fcl")
 
@@ -46,7 +52,9 @@ def test_convex_distance_matches_fcl_minimum_distance():
     rng = np.random.default_rng(15)
     a, b = _random_boxes(rng, NUM_PAIRS), _random_boxes(rng, NUM_PAIRS)
     b[:, :2] *= 3.0  # mostly apart
-    ours = convex_distance(corners_of_boxes(a), corners_of_boxes(b))
+    corners_a, corners_b = corners_of_boxes(a), corners_of_boxes(b)
+    ours = convex_distance(corners_a, corners_b)
+    compiled = np.array([rectangle_distance(p, q) for p, q in zip(corners_a, corners_b, strict=True)])
     theirs = np.array(
         [
             fcl.distance(_fcl_box(p), _fcl_box(q), fcl.DistanceRequest(), fcl.DistanceResult())
@@ -57,3 +65,4 @@ def test_convex_distance_matches_fcl_minimum_distance():
     assert apart.mean() > 0.5
     np.testing.assert_allclose(ours[apart], theirs[apart], atol=1e-6)
     assert (ours[~apart] == 0.0).all()
+    np.testing.assert_allclose(compiled, ours, rtol=0, atol=1e-12)

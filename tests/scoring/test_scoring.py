@@ -8,7 +8,10 @@ import pytest
 
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
+from navsim_lite.geometry.boxes import convex_distance, ego_coords
+from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
+from navsim_lite.scoring.pack import scene_pack
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR
@@ -100,6 +103,34 @@ def test_score_scenes_equals_scoring_each_scene_alone(load_case):
         == score_plans(setups[0][1], setups[0][2][None, :6], 0.5, setups[0][3]).score.tolist()
     )
     assert mixed[1].score.tolist() == batched[1].score.tolist()
+
+
+def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
+    _, scene, plan, reference = _setup(load_case, "c02_follow_slow_lead_safely")
+    plans = np.stack([plan, plan, plan * np.array([1.0, 0.0, 0.0])])
+    plans[1, 3, 0] = np.nan
+    result = score_plans(scene, plans, 0.5, reference)
+    # brute force: every step, every object present at it (the scorer's pack), with the numpy distance
+    pack = scene_pack(scene)
+    corners = ego_coords(result.simulated_states, PACIFICA)[:, :, :4]  # (P, T, 4, 2)
+    steps = corners.shape[1]
+    every = convex_distance(corners[:, :, None], pack.corners[0, :steps][None])  # (P, T, N)
+    every = np.where(pack.usable[0, :steps][None], every, np.inf)
+    for row in (0, 2):
+        assert result.clearance_m[row] == pytest.approx(every[row].min(), abs=1e-12)
+        step, obj = np.unravel_index(np.argmin(every[row]), every[row].shape)
+        token = str(pack.tokens[0][obj])
+        assert result.closest_approach[row] == (
+            f"closest approach {every[row].min():.2f} m to VEHICLE {token} at {round(step * 0.1, 10)} s"
+        )
+    assert 0.0 < result.clearance_m[0] < 5.0  # follows the slow lead at a distance
+    assert np.isnan(result.clearance_m[1]) and result.closest_approach[1] is None  # the invalid plan
+    assert score_plans(scene, plans, 0.5, reference, explain=False).clearance_m is None
+    # scored in a batch with other scenes (padded objects), the same
+    batched = score_scenes([scene, _setup(load_case, "s01_follow_lane")[1]], [plans, plan[None]],
+                           [reference, _setup(load_case, "s01_follow_lane")[3]])  # fmt: skip
+    np.testing.assert_array_equal(batched[0].clearance_m, result.clearance_m)
+    assert batched[0].closest_approach == result.closest_approach
 
 
 def test_v2_epdms_terms(load_case):
