@@ -107,7 +107,9 @@ CAMERAS = ("cam_f0", "cam_l0", "cam_l1", "cam_l2", "cam_r0", "cam_r1", "cam_r2",
 class SensorConfig:
     """Which sensors an agent reads, and at which history frames (0 = oldest, 3 = current).
 
-    Loading sensors is the main runtime cost, so the runner loads only what is asked for.
+    Loading sensors is the main runtime cost, so the runner hands the agent references to these alone
+    (`Scene.agent_input(sensors)`): `load_sensors` loads or renders only them, and refuses more; an agent
+    that declares none gets no references, so nothing is loaded or rendered for it.
     """
 
     cameras: tuple[str, ...] = ()

@@ -107,7 +107,7 @@ class ChunkWorker:
         for token in job.tokens:
             try:  # the scorer needs the scene anyway: read it once, cut the agent's input from it
                 scene = self.source.scene(token)
-                inputs.append(scene.agent_input())
+                inputs.append(scene.agent_input(self.agent.sensors))  # only the sensors it declares
                 scenes.append(scene)
                 tokens.append(token)
             except Exception as error:

@@ -7,7 +7,7 @@ the driving commands, and references to the history sensor frames. It keeps no r
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -41,11 +41,15 @@ class EgoStatus:
 
 @dataclass(frozen=True)
 class SensorRefs:
-    """Where the history sensor frames of a token live; `navsim_lite.sensors` loads or renders them."""
+    """Where the history sensor frames of a token live; `navsim_lite.sensors` loads or renders them. The
+    runner limits them to what the agent declares (`Agent.sensors`): which sensors, which history frames."""
 
     log_path: str | None
     log_name: str
     ticks: tuple[int, ...]  # history ticks, oldest first; the last is the current frame
+    camera: bool = True
+    lidar: bool = True
+    frames: tuple[int, ...] | None = None  # the loadable positions in ``ticks`` (0 = oldest); None: all
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,13 +140,24 @@ class Scene:
             driving_command=DrivingCommand(int(self.driving_command[i])).one_hot(),
         )
 
-    def agent_input(self) -> AgentInput:
+    def agent_input(self, sensors=None) -> AgentInput:
+        """What an agent sees of this token. ``sensors`` (an agent's `SensorConfig`) limits the sensor
+        references to what it declares, and an agent that declares none gets none; default: all."""
         offsets = [-FRAME_STRIDE * k for k in reversed(range(NUM_HISTORY_FRAMES))]
+        refs = SensorRefs(self.log_path, self.log_name, tuple(self.current_tick + o for o in offsets))
+        if sensors is not None:
+            refs = (
+                replace(
+                    refs, camera=bool(sensors.cameras), lidar=sensors.lidar, frames=sensors.history_frames
+                )
+                if sensors.needs_sensors
+                else None
+            )
         return AgentInput(
             token=self.token,
             timestamps_us=np.array([self.timestamps_us[self._window_index(o)] for o in offsets]),
             ego_statuses=tuple(self.ego_status(o) for o in offsets),
-            sensors=SensorRefs(self.log_path, self.log_name, tuple(self.current_tick + o for o in offsets)),
+            sensors=refs,
         )
 
     def future_trajectory(self, num_poses: int = 8, interval_s: float = 0.5) -> np.ndarray:

@@ -94,24 +94,39 @@ def load_sensors(
     source: AgentInput | SensorRefs,
     history: Sequence[int] | None = None,
     *,
-    camera: bool = True,
-    lidar: bool = True,
+    camera: bool | None = None,
+    lidar: bool | None = None,
     log: Log | None = None,
     cache_dir: str | os.PathLike | None = None,
 ) -> list[SensorFrame]:
     """Sensor frames of the history ticks of ``source``, oldest first.
 
     ``history`` picks entries of ``source.ticks`` by position (NAVSIM's history indices: ``[-1]`` or
-    ``[3]`` is the current frame); default all. ``log`` is the in-memory log for inputs without a
+    ``[3]`` is the current frame); default all that the references declare (the runner gives an agent
+    the frames, camera and LiDAR of its `SensorConfig`; asking for more is an error), and ``camera`` and
+    ``lidar`` default to what they declare. ``log`` is the in-memory log for inputs without a
     ``log_path`` (or `register_log` it once). ``cache_dir`` (default ``$NAVSIM_LITE_SENSOR_CACHE``,
     none if unset) keeps rendered frames on disk. Frames read from a file carry the camera image only
     (no depth or labels). Each frame shows the world at its own tick only: no later tick is consulted.
     """
     refs = source.sensors if isinstance(source, AgentInput) else source
+    if isinstance(source, AgentInput) and refs is None:
+        raise InputError(
+            f"load_sensors: {source.token}: the agent input has no sensor references: the agent's `sensors` "
+            "(SensorConfig) asks for none"
+        )
     if not isinstance(refs, SensorRefs):
         raise InputError(
             f"load_sensors needs an AgentInput with sensor references or SensorRefs, got {type(source).__name__}"
         )
+    camera = refs.camera if camera is None else camera
+    lidar = refs.lidar if lidar is None else lidar
+    for name, wanted, declared in (("camera", camera, refs.camera), ("lidar", lidar, refs.lidar)):
+        if wanted and not declared:
+            raise InputError(
+                f"load_sensors: {refs.log_name}: no {name} in this agent input: the agent's `sensors` "
+                f"(SensorConfig) does not ask for it"
+            )
     ticks = _select_ticks(refs, history)
     if log is None and refs.log_path is None:
         log = _registered.get(refs.log_name)
@@ -140,8 +155,9 @@ def load_sensors(
 
 
 def _select_ticks(refs: SensorRefs, history: Sequence[int] | None) -> list[int]:
+    declared = range(len(refs.ticks)) if refs.frames is None else refs.frames
     if history is None:
-        return list(refs.ticks)
+        return [refs.ticks[i] for i in declared]
     ticks = []
     for index in history:
         if not -len(refs.ticks) <= int(index) < len(refs.ticks):
@@ -149,7 +165,13 @@ def _select_ticks(refs: SensorRefs, history: Sequence[int] | None) -> list[int]:
                 f"history index {index} is out of range: the agent input has {len(refs.ticks)} history frames "
                 f"(indices 0..{len(refs.ticks) - 1}, or negative from the current frame); future frames are never loaded"
             )
-        ticks.append(refs.ticks[int(index)])
+        position = int(index) % len(refs.ticks)
+        if position not in declared:
+            raise InputError(
+                f"history index {index}: the agent's `sensors` (SensorConfig.history_frames) declares frames "
+                f"{', '.join(map(str, declared))} only"
+            )
+        ticks.append(refs.ticks[position])
     return ticks
 
 

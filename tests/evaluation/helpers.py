@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navsim_lite.agent import Agent, AgentConfig, Trajectory, numpy_generator
+from navsim_lite.agent import Agent, AgentConfig, SensorConfig, Trajectory, numpy_generator
 from navsim_lite.scene import EgoStates, Log, LogMetadata, Map, Scene, Tracks, TrafficLights
 
 NUM_TICKS = 100  # 8 tokens per log
@@ -215,3 +215,32 @@ class FailingInitAgent(NoisyAgent):
 
     def initialize(self, checkpoint=None):
         raise RuntimeError("no weights today")
+
+
+# What `SensorSpyAgent`s saw, in order: (token, sensor refs, frames loaded or the error) per agent input.
+SENSORS_SEEN: list[tuple[str, object, object]] = []
+
+
+class SensorSpyAgent(NoisyAgent):
+    """Declares no sensors (the default `SensorConfig`); records what it is given and what loading gives."""
+
+    name = "sensor_spy"
+
+    def compute_trajectory(self, agent_inputs, scenes=None, seeds=None):
+        from navsim_lite.errors import InputError
+        from navsim_lite.sensors import load_sensors
+
+        for agent_input in agent_inputs:
+            try:
+                loaded = load_sensors(agent_input)
+            except InputError as error:
+                loaded = error
+            SENSORS_SEEN.append((agent_input.token, agent_input.sensors, loaded))
+        return super().compute_trajectory(agent_inputs, scenes, seeds)
+
+
+class LidarSpyAgent(SensorSpyAgent):
+    """`SensorSpyAgent` that declares the current LiDAR sweep."""
+
+    name = "lidar_spy"
+    sensors = SensorConfig(lidar=True, history_frames=(3,))

@@ -211,3 +211,46 @@ def test_foxglove_can_place_the_camera_image(scene_dirs):
         ]
         assert optical_z_in_ego == pytest.approx([1.0, 0.0, 0.0])
         assert (transform.translation.x, transform.translation.z) == pytest.approx((camera.x, camera.z))
+
+
+def test_the_runner_gives_an_agent_only_the_sensors_it_declares(tmp_path, monkeypatch):
+    from navsim_lite.evaluation import EvaluationConfig, evaluate
+    from navsim_lite.evaluation.sources import LogsSource
+    from navsim_lite.registry import AgentSpec
+    from navsim_lite.sensors import loader
+    from tests.evaluation import helpers
+
+    log = _junction_log(name="declared-0001")
+    register_log(log)
+    renders = []
+    render = loader._rendered
+    monkeypatch.setattr(
+        loader, "_rendered", lambda log, tick, *rest: renders.append(tick) or render(log, tick, *rest)
+    )
+
+    def run(agent: str) -> list:
+        helpers.SENSORS_SEEN.clear()
+        config = EvaluationConfig(
+            agent=AgentSpec(f"tests.evaluation.helpers:{agent}"), source=LogsSource([log]),
+            scorer_factory=helpers.fake_scorer_factory, out_dir=tmp_path / agent, limit=2, progress=False,
+        )  # fmt: skip
+        evaluate(config)
+        return list(helpers.SENSORS_SEEN)
+
+    # no sensors declared: no references, so loading refuses and nothing is read or rendered
+    seen = run("SensorSpyAgent")
+    assert len(seen) == 2 and all(refs is None for _, refs, _ in seen)
+    assert all(isinstance(loaded, InputError) and "asks for none" in str(loaded) for _, _, loaded in seen)
+    assert renders == []
+    # the current LiDAR sweep declared: that frame alone, without the camera
+    seen = run("LidarSpyAgent")
+    for token, refs, loaded in seen:
+        (frame,) = loaded
+        assert frame.tick == refs.ticks[-1] == int(token.split(".")[1])
+        assert frame.lidar is not None and frame.camera is None
+    assert renders == [refs.ticks[-1] for _, refs, _ in seen]
+    _, refs, _ = seen[0]
+    with pytest.raises(InputError, match="no camera in this agent input"):
+        load_sensors(refs, camera=True)
+    with pytest.raises(InputError, match="declares frames 3 only"):
+        load_sensors(refs, history=[0])
