@@ -82,7 +82,7 @@ class MetricCacheScorer:
         row["time_to_at_fault_collision_s"] = _time_s(result.time_to_at_fault_collision_s[0])
         row["time_to_ttc_infraction_s"] = _time_s(result.time_to_ttc_infraction_s[0])
         row["clearance_m"] = _finite(result.clearance_m[0])
-        row["closest_approach"] = result.closest_approach[0] or ""
+        row["closest_approach"] = result.closest_approach(0) or ""
         return row
 
     def score_modes(self, scene: Scene, modes: np.ndarray, interval_s: float) -> np.ndarray:

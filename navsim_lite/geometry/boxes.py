@@ -252,11 +252,12 @@ def convex_distance(corners_a: np.ndarray, corners_b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _point_to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+def _point_to_segment_squared(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
     ex, ey = bx - ax, by - ay
     rx, ry = px - ax, py - ay
     t = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-12), 0.0), 1.0)
-    return np.hypot(rx - t * ex, ry - t * ey)
+    dx, dy = rx - t * ex, ry - t * ey
+    return dx * dx + dy * dy
 
 
 @njit(cache=True)
@@ -269,36 +270,76 @@ def rectangle_distance(a: np.ndarray, b: np.ndarray) -> float:
     for i in range(4):
         for j in range(4):
             k = (j + 1) % 4
-            best = min(best, _point_to_segment(a[i, 0], a[i, 1], b[j, 0], b[j, 1], b[k, 0], b[k, 1]))
-            best = min(best, _point_to_segment(b[i, 0], b[i, 1], a[j, 0], a[j, 1], a[k, 0], a[k, 1]))
-    return best
+            best = min(best, _point_to_segment_squared(a[i, 0], a[i, 1], b[j, 0], b[j, 1], b[k, 0], b[k, 1]))
+            best = min(best, _point_to_segment_squared(b[i, 0], b[i, 1], a[j, 0], a[j, 1], a[k, 0], a[k, 1]))
+    return np.sqrt(best)
 
 
 @njit(cache=True)
-def nearest_boxes(ego_corners, ego_centres, ego_radius: float, corners, centres, radius, usable, group):
+def _half_extent(box, ux: float, uy: float) -> float:
+    """Half the width of rectangle ``box (4, 2)`` (FL, RL, RR, FR) projected on the unit vector u."""
+    along = 0.5 * abs((box[0, 0] - box[1, 0]) * ux + (box[0, 1] - box[1, 1]) * uy)
+    across = 0.5 * abs((box[0, 0] - box[3, 0]) * ux + (box[0, 1] - box[3, 1]) * uy)
+    return along + across
+
+
+@njit(cache=True)
+def _separation_bound(ego, ex: float, ey: float, box, cx: float, cy: float) -> float:
+    """A lower bound of the distance between two rectangles with centres e and c: their gap along the
+    line of centres (a separating-axis projection, so never more than the distance); -inf if e == c."""
+    apart = np.hypot(cx - ex, cy - ey)
+    if apart == 0.0:
+        return -np.inf
+    ux, uy = (cx - ex) / apart, (cy - ey) / apart
+    return apart - _half_extent(ego, ux, uy) - _half_extent(box, ux, uy)
+
+
+_BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is surely no closer
+
+
+@njit(cache=True)
+def nearest_boxes(ego_corners, ego_centres, corners, centres, usable, group):
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` at step t against the usable objects of frame t of scene
-    ``group[r]`` (``corners (S, F, N, 4, 2)``, ``centres (S, F, N, 2)``, ``radius``/``usable (S, F, N)``).
-    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (-1 there).
-    A pair is measured only if its bounding circles could beat the row's best so far, so the cost is
-    about that of the circle test."""
+    ``group[r]`` (``corners (S, F, N, 4, 2)``, ``centres (S, F, N, 2)``, ``usable (S, F, N)``).
+    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (-1 there);
+    of equal distances, the earliest step and then the lowest object.
+
+    Per row, the pair with the smallest lower bound (`_separation_bound`, exact for boxes side by side
+    along the line of their centres) is measured first; the others only where their bound is below the
+    best distance so far, so a row costs about one bound per pair and a few exact distances."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
+    num_objects = centres.shape[2]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
     nearest = np.full(num_rows, -1, dtype=np.int64)
+    bounds = np.empty((num_steps, num_objects))
     for r in range(num_rows):
         s = group[r]
+        lowest, first_t, first_n = np.inf, -1, -1
         for t in range(num_steps):
             ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-            for n in range(centres.shape[2]):
-                if not usable[s, t, n]:
+            for n in range(num_objects):
+                bound = np.inf
+                if usable[s, t, n]:
+                    bound = _separation_bound(
+                        ego_corners[r, t], ex, ey, corners[s, t, n], centres[s, t, n, 0], centres[s, t, n, 1]
+                    )
+                    if bound < lowest:
+                        lowest, first_t, first_n = bound, t, n
+                bounds[t, n] = bound
+        if first_t < 0:
+            continue
+        best = rectangle_distance(ego_corners[r, first_t], corners[s, first_t, first_n])
+        best_t, best_n = first_t, first_n
+        for t in range(num_steps):
+            for n in range(num_objects):
+                if bounds[t, n] >= best + _BOUND_SLACK or (t == first_t and n == first_n):
                     continue
-                apart = np.hypot(centres[s, t, n, 0] - ex, centres[s, t, n, 1] - ey)
-                if apart - radius[s, t, n] - ego_radius >= distance[r]:
-                    continue  # a lower bound of the box distance: this pair cannot come closer
                 d = rectangle_distance(ego_corners[r, t], corners[s, t, n])
-                if d < distance[r]:
-                    distance[r], step[r], nearest[r] = d, t, n
+                if d < best or (d == best and (t, n) < (best_t, best_n)):
+                    best, best_t, best_n = d, t, n
+        distance[r], step[r], nearest[r] = best, best_t, best_n
     return distance, step, nearest
 
 

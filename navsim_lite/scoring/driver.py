@@ -19,7 +19,7 @@ import numpy as np
 
 from navsim_lite.errors import InputError
 from navsim_lite.metrics import epdms, pdms
-from navsim_lite.metrics.base import Explanation, MetricOutput, seconds
+from navsim_lite.metrics.base import Explanation, MetricOutput
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 from navsim_lite.scoring.pack import ScenePack, scene_pack
 from navsim_lite.scoring.results import ScoreResult
@@ -127,7 +127,7 @@ def score_rows(
     for i in np.flatnonzero(~valid):
         explanations[i] = [Explanation("valid", None, None, reasons[i] or "invalid proposal")]
     if explain:
-        details["clearance_m"], details["closest_approach"] = _closest_approach(rows)
+        details.update(_closest_approach(rows))
     named = {name: columns.pop(name) for name in list(columns) if name in ScoreResult.__dataclass_fields__}
     if version == "v2":
         named["epdms"] = score * zero
@@ -144,17 +144,25 @@ def score_rows(
     )
 
 
-def _closest_approach(rows: ProposalRows) -> tuple[np.ndarray, list[str | None]]:
-    """Clearance ``(R,)`` (NaN on invalid rows) and its one-line description per row."""
+def _closest_approach(rows: ProposalRows) -> dict[str, Any]:
+    """``clearance_m`` and ``clearance_s`` ``(R,)`` (NaN on invalid rows and where there is no object) and
+    ``clearance_object``, "TYPE token" per row (None there)."""
     distance, step, nearest = rows.closest_approach()
-    distance = np.where(rows.valid, distance, np.nan)
-    texts: list[str | None] = [None] * rows.num_rows
-    for r in np.flatnonzero(nearest >= 0):
-        if rows.valid[r]:
-            token, type_name = rows.describe(r, nearest[r])
-            at = seconds(step[r], rows.interval_s)
-            texts[r] = f"closest approach {distance[r]:.2f} m to {type_name} {token} at {at} s"
-    return distance, texts
+    found = (nearest >= 0) & rows.valid
+    names: dict[tuple[int, int], str] = {}  # once per object: a vocabulary's rows share a few
+    for r in np.flatnonzero(found):
+        key = (int(rows.row_scene[r]), int(nearest[r]))
+        if key not in names:
+            token, type_name = rows.describe(r, key[1])
+            names[key] = f"{type_name} {token}"
+    scenes, objects = rows.row_scene.tolist(), nearest.tolist()
+    return {
+        "clearance_m": np.where(found, distance, np.nan),
+        "clearance_s": np.where(found, np.round(step * rows.interval_s, 10), np.nan),
+        "clearance_object": [
+            names[scenes[r], objects[r]] if ok else None for r, ok in enumerate(found.tolist())
+        ],
+    }
 
 
 def scene_initial_state(scene: ScoringScene) -> np.ndarray:

@@ -50,10 +50,11 @@ class ScoreResult:
     history_comfort: np.ndarray | None = None
     extended_comfort: np.ndarray | None = None
     epdms: np.ndarray | None = None
-    # with explanations only: the exact smallest ego-object distance over the horizon (inf: no object, NaN:
-    # invalid row) and, per row, "closest approach 0.4 m to VEHICLE obj12 at 2.3 s" (None: nothing to say)
+    # with explanations only: the exact smallest distance between the ego box and an object's box over the
+    # horizon, when, and to which object ("TYPE token"); NaN / None on invalid rows and without objects
     clearance_m: np.ndarray | None = None
-    closest_approach: list[str | None] | None = None
+    clearance_s: np.ndarray | None = None
+    clearance_object: list[str | None] | None = None
     reference: ScoreResult | None = field(default=None, repr=False)
     # columns ``(P,)`` of metrics beyond NAVSIM's, by name, in evaluation order (a metric module added to
     # a score formula's list lands here)
@@ -67,6 +68,16 @@ class ScoreResult:
         """NAVSIM's result columns of this version, any other metrics' columns before ``score``."""
         named = V2_COLUMNS if self.version == "v2" else V1_COLUMNS
         return (*named[:-1], *self.other_metrics, named[-1])
+
+    def closest_approach(self, i: int) -> str | None:
+        """ "closest approach 0.42 m to VEHICLE obj3 at 2.3 s" for proposal ``i`` (None without explanations
+        or objects)."""
+        if self.clearance_object is None or self.clearance_object[i] is None:
+            return None
+        return (
+            f"closest approach {self.clearance_m[i]:.2f} m to {self.clearance_object[i]} at "
+            f"{float(self.clearance_s[i]):g} s"
+        )
 
     def column(self, name: str) -> np.ndarray:
         """The ``(P,)`` values of result column ``name``."""

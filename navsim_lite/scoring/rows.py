@@ -158,9 +158,8 @@ class ProposalRows:
         the same step over the horizon (inf where there are none), and its step and object ``(R,)`` (-1)."""
         pack = self.pack
         return nearest_boxes(
-            self.ego_boxes, self.centres, self.ego_radius, pack.corners, pack.centres, pack.radius,
-            pack.usable, self.row_scene,
-        )  # fmt: skip
+            self.ego_boxes, self.centres, pack.corners, pack.centres, pack.usable, self.row_scene
+        )
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""

@@ -120,17 +120,20 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
         assert result.clearance_m[row] == pytest.approx(every[row].min(), abs=1e-12)
         step, obj = np.unravel_index(np.argmin(every[row]), every[row].shape)
         token = str(pack.tokens[0][obj])
-        assert result.closest_approach[row] == (
-            f"closest approach {every[row].min():.2f} m to VEHICLE {token} at {round(step * 0.1, 10)} s"
+        assert result.clearance_object[row] == f"VEHICLE {token}" and result.clearance_s[row] == round(
+            step * 0.1, 10
+        )
+        assert result.closest_approach(row) == (
+            f"closest approach {every[row].min():.2f} m to VEHICLE {token} at {round(step * 0.1, 10):g} s"
         )
     assert 0.0 < result.clearance_m[0] < 5.0  # follows the slow lead at a distance
-    assert np.isnan(result.clearance_m[1]) and result.closest_approach[1] is None  # the invalid plan
+    assert np.isnan(result.clearance_m[1]) and result.closest_approach(1) is None  # the invalid plan
     assert score_plans(scene, plans, 0.5, reference, explain=False).clearance_m is None
     # scored in a batch with other scenes (padded objects), the same
     batched = score_scenes([scene, _setup(load_case, "s01_follow_lane")[1]], [plans, plan[None]],
                            [reference, _setup(load_case, "s01_follow_lane")[3]])  # fmt: skip
     np.testing.assert_array_equal(batched[0].clearance_m, result.clearance_m)
-    assert batched[0].closest_approach == result.closest_approach
+    assert batched[0].clearance_object == result.clearance_object
 
 
 def test_v2_epdms_terms(load_case):
