@@ -2,6 +2,7 @@
 polyline projection and the unclipped relative angle."""
 
 import numpy as np
+import pytest
 
 from navsim_lite.geometry.boxes import (
     box_corners,
@@ -176,3 +177,35 @@ def test_each_angle_wrap_and_its_compiled_twin_agree():
     compiled = np.array([normalize_angle_scalar(float(a)) for a in angles])
     np.testing.assert_array_max_ulp(compiled, normalize_angle(angles), maxulp=1)
     assert wrap_angle(np.pi) == -np.pi and normalize_angle(np.pi) == np.pi  # [-pi, pi) vs [-pi, pi]
+
+
+def test_nearest_boxes_prunes_nothing_that_is_closer():
+    """The bound-pruned search equals measuring every pair: random ego paths among random objects, some
+    missing at some frames, several scenes."""
+    from navsim_lite.geometry.boxes import convex_distance, corners_of_boxes, nearest_boxes
+
+    rng = np.random.default_rng(3)
+    rows, steps, scenes, objects = 40, 12, 3, 9
+
+    def boxes(*shape):
+        centres = rng.uniform(-40.0, 40.0, (*shape, 2))
+        sizes = np.stack([rng.uniform(0.4, 12.0, shape), rng.uniform(0.4, 3.0, shape)], axis=-1)
+        return np.concatenate([centres, rng.uniform(-np.pi, np.pi, (*shape, 1)), sizes], axis=-1)
+
+    ego, obj = boxes(rows, steps), boxes(scenes, steps, objects)
+    usable = rng.random((scenes, steps, objects)) < 0.7
+    usable[2] = False  # a scene without objects
+    group = rng.integers(0, scenes, rows)
+    ego_corners, obj_corners = corners_of_boxes(ego), corners_of_boxes(obj)
+    distance, step, nearest = nearest_boxes(
+        ego_corners, ego[..., :2], obj_corners, obj[..., :2], usable, group
+    )
+    every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
+    every = np.where(usable[group], every, np.inf)
+    for r in range(rows):
+        if group[r] == 2:
+            assert distance[r] == np.inf and step[r] == nearest[r] == -1
+            continue
+        assert distance[r] == pytest.approx(every[r].min(), abs=1e-12)
+        assert every[r, step[r], nearest[r]] == pytest.approx(distance[r], abs=1e-12)
+    assert (distance == 0).any() and (distance[np.isfinite(distance)] > 0).any()
