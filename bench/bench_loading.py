@@ -19,7 +19,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
 from navsim_lite.io import SceneSet, read_agent_input, read_log, read_scene, write_log  # noqa: E402
-from tests.fixtures.logs import straight_road_log  # noqa: E402
+from tests.fixtures.roads import junction_road_log  # noqa: E402
 
 
 def _median_seconds(action, repeats: int) -> tuple[float, float]:
@@ -49,7 +49,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
 
-    log = straight_road_log("bench-000001", num_ticks=200, num_tracks=60, num_segments=75, point_spacing=2.0)
+    log = junction_road_log("bench-000001", num_ticks=200, num_tracks=60, num_segments=75, point_spacing=2.0)
     tokens = log.tokens()
     print(
         f"log: {log.num_ticks} ticks, {log.tracks.num_objects} tracks, {len(log.map.lanes)} lanes+connectors, "

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_sensors.py [--frames 20]
 
-The scene is the four-way junction of tests/sensors/builders.py (roads, walkways, crosswalks, clutter,
+The scene is the four-way junction of tests/fixtures/roads.py (roads, walkways, crosswalks, clutter,
 three road users). Camera timings include building the tick's world and its ray caster.
 """
 
@@ -24,12 +24,12 @@ from navsim_lite.io import CAMERA_TOPIC, LIDAR_TOPIC, write_log  # noqa: E402
 from navsim_lite.sensors import SensorRenderer, SensorRig, render_sensor_messages  # noqa: E402
 from navsim_lite.sensors.camera import render_camera  # noqa: E402
 from navsim_lite.sensors.lidar import render_lidar  # noqa: E402
-from tests.sensors.builders import car, intersection_map, make_log  # noqa: E402
+from tests.fixtures.roads import car, intersection_map, log_on_map  # noqa: E402
 
 
 def _log():
     objects = [car("a", -15.0, -1.75), car("b", 8.0, 1.75, np.pi), ("p", 1, 1.0, -5.5, 0.0, 0.5, 0.5, 1.7)]
-    return make_log(
+    return log_on_map(
         intersection_map(), ego_start=(-40.0, -1.75, 0.0), ego_speed=5.0, objects=objects, name="bench-0001"
     )
 

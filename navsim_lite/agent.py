@@ -108,8 +108,8 @@ class SensorConfig:
     """Which sensors an agent reads, and at which history frames (0 = oldest, 3 = current).
 
     Loading sensors is the main runtime cost, so the runner hands the agent references to these alone
-    (`Scene.agent_input(sensors)`): `load_sensors` loads or renders only them, and refuses more; an agent
-    that declares none gets no references, so nothing is loaded or rendered for it.
+    (`Scene.agent_input(sensors)`): `load_sensors` loads or renders only them, and refuses more; for an
+    agent that declares none it loads and renders nothing.
     """
 
     cameras: tuple[str, ...] = ()

@@ -142,17 +142,13 @@ class Scene:
 
     def agent_input(self, sensors=None) -> AgentInput:
         """What an agent sees of this token. ``sensors`` (an agent's `SensorConfig`) limits the sensor
-        references to what it declares, and an agent that declares none gets none; default: all."""
+        references to what it declares (none: they still say where the log is, for the feature cache, but
+        allow no frame); default: all."""
         offsets = [-FRAME_STRIDE * k for k in reversed(range(NUM_HISTORY_FRAMES))]
         refs = SensorRefs(self.log_path, self.log_name, tuple(self.current_tick + o for o in offsets))
         if sensors is not None:
-            refs = (
-                replace(
-                    refs, camera=bool(sensors.cameras), lidar=sensors.lidar, frames=sensors.history_frames
-                )
-                if sensors.needs_sensors
-                else None
-            )
+            frames = sensors.history_frames if sensors.needs_sensors else ()
+            refs = replace(refs, camera=bool(sensors.cameras), lidar=sensors.lidar, frames=frames)
         return AgentInput(
             token=self.token,
             timestamps_us=np.array([self.timestamps_us[self._window_index(o)] for o in offsets]),

@@ -110,15 +110,12 @@ def load_sensors(
     (no depth or labels). Each frame shows the world at its own tick only: no later tick is consulted.
     """
     refs = source.sensors if isinstance(source, AgentInput) else source
-    if isinstance(source, AgentInput) and refs is None:
-        raise InputError(
-            f"load_sensors: {source.token}: the agent input has no sensor references: the agent's `sensors` "
-            "(SensorConfig) asks for none"
-        )
     if not isinstance(refs, SensorRefs):
         raise InputError(
             f"load_sensors needs an AgentInput with sensor references or SensorRefs, got {type(source).__name__}"
         )
+    if not (refs.camera or refs.lidar) or refs.frames == ():
+        raise InputError(f"load_sensors: {refs.log_name}: the agent's `sensors` (SensorConfig) asks for none")
     camera = refs.camera if camera is None else camera
     lidar = refs.lidar if lidar is None else lidar
     for name, wanted, declared in (("camera", camera, refs.camera), ("lidar", lidar, refs.lidar)):

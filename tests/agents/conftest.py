@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.evaluation.helpers import write_scene_dir
+from tests.fixtures.roads import write_scene_dir
 
 
 @pytest.fixture(scope="session")

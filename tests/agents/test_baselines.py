@@ -8,11 +8,11 @@ import pytest
 from navsim_lite.errors import InputError
 from navsim_lite.evaluation.sources import SceneDirSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import make_logs, straight_log
+from tests.fixtures.roads import mapless_log, mapless_logs
 
 
 def test_constant_velocity_drives_straight_at_the_current_speed():
-    log = straight_log("cv", 8.0)
+    log = mapless_log("cv", 8.0)
     agent = AgentSpec("constant_velocity").build()
     (plan,) = agent.compute_trajectory([log.agent_input(log.tokens()[0])])
     np.testing.assert_allclose(plan.poses[:, 0], 4.0 * np.arange(1, 9))
@@ -20,7 +20,7 @@ def test_constant_velocity_drives_straight_at_the_current_speed():
 
 
 def test_human_replays_the_logged_future():
-    log = make_logs()[2]
+    log = mapless_logs()[2]
     token = log.tokens()[3]
     agent = AgentSpec("human").build()
     assert agent.requires_scene
@@ -36,7 +36,7 @@ def _scene_folder(root):
     from navsim_lite.io import SceneSet, write_log
 
     scene_set = SceneSet.create(root)
-    for log in make_logs():
+    for log in mapless_logs():
         scene_set.add_log(log.name, write_log(log, root / f"{log.name}.mcap"))
     scene_set.write_index()
     return root
@@ -79,7 +79,7 @@ def test_ego_status_mlp_learns_and_saves_a_weights_only_checkpoint(trained):
 def test_ego_status_mlp_checkpoint_reproduces_the_learned_plans(trained):
     spec, out, *_ = trained
     agent = AgentSpec(spec.agent, spec.overrides, out / "checkpoint.pt").build()
-    log = straight_log("fast", 12.5)
+    log = mapless_log("fast", 12.5)
     (plan,) = agent.compute_trajectory([log.agent_input(log.tokens()[0])])
     # the fastest training log went 50 m in 4 s; a fresh net would not be near that
     assert plan.poses.shape == (8, 3) and abs(plan.poses[-1, 0] - 50.0) < 5.0
@@ -107,7 +107,7 @@ def test_shipped_checkpoint_is_small_and_drives_forward():
 
     assert SHIPPED_CHECKPOINT.is_file() and SHIPPED_CHECKPOINT.stat().st_size < 1_000_000
     agent = AgentSpec("ego_status_mlp").build()  # loads the shipped weights by default
-    log = straight_log("cruise", 10.0)
+    log = mapless_log("cruise", 10.0)
     (plan,) = agent.compute_trajectory([log.agent_input(log.tokens()[0])])
     # trained on the synthetic train split: at 10 m/s going straight it plans roughly 40 m ahead
     assert 25.0 < plan.poses[-1, 0] < 55.0 and abs(plan.poses[-1, 1]) < 5.0

@@ -5,7 +5,7 @@ import navsim_lite.cache.metric_cache as metric_cache
 from navsim_lite.cache.metric_cache import MetricCache, build_cache
 from navsim_lite.cli import main
 from navsim_lite.io import SceneSet, write_log
-from tests.planning.road import straight_log
+from tests.fixtures.roads import block_road_log
 
 
 class _Scenes:
@@ -30,7 +30,7 @@ def _count_builds(monkeypatch):
 
 def test_entries_are_built_once_then_loaded(tmp_path, monkeypatch):
     calls = _count_builds(monkeypatch)
-    log = straight_log(objects=[dict(x=50.0, y=0.0, speed=4.0)])
+    log = block_road_log(objects=[dict(x=50.0, y=0.0, speed=4.0)])
     token = log.tokens()[0]
     first = MetricCache(tmp_path, _Scenes(log)).get(token)
     again = MetricCache(tmp_path, _Scenes(log)).get(token)
@@ -43,7 +43,7 @@ def test_entries_are_built_once_then_loaded(tmp_path, monkeypatch):
 
 def test_a_changed_scene_or_scorer_rebuilds(tmp_path, monkeypatch):
     calls = _count_builds(monkeypatch)
-    log = straight_log(objects=[dict(x=50.0, y=0.0, speed=4.0)])
+    log = block_road_log(objects=[dict(x=50.0, y=0.0, speed=4.0)])
     token = log.tokens()[0]
     cache = MetricCache(tmp_path, _Scenes(log))
     cache.get(token)
@@ -59,7 +59,7 @@ def _scene_set(root, num_logs=2):
     scene_set = SceneSet.create(root)
     tokens = []
     for k in range(num_logs):
-        log = straight_log(
+        log = block_road_log(
             ego_speed=6.0 + k, objects=[dict(x=60.0, y=0.0, speed=3.0)], name=f"straight-{k:03d}"
         )
         write_log(log, root / f"{log.name}.mcap")

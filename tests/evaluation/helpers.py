@@ -1,4 +1,4 @@
-"""Small in-memory logs, a fake scorer and misbehaving agents for the runner's unit tests.
+"""A fake scorer and misbehaving agents for the runner's unit tests (their logs: `tests.fixtures.roads`).
 
 The fake scorer is injected through `EvaluationConfig.scorer_factory`; it stands in for the metric cache
 so that the runner's logic (chunks, failures, resume, workers, seeds) is tested apart from the scorer.
@@ -8,64 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from navsim_lite.agent import Agent, AgentConfig, SensorConfig, Trajectory, numpy_generator
-from navsim_lite.scene import EgoStates, Log, LogMetadata, Map, Scene, Tracks, TrafficLights
-
-NUM_TICKS = 100  # 8 tokens per log
-
-
-def straight_log(name: str, speed: float, num_ticks: int = NUM_TICKS, command: int = 1) -> Log:
-    """Ego driving along +x at ``speed`` m/s, empty map and no traffic."""
-    t = np.arange(num_ticks) * 0.1
-    zeros = np.zeros(num_ticks)
-    ego = EgoStates(
-        x=speed * t,
-        y=zeros,
-        heading=zeros,
-        vx=np.full(num_ticks, speed),
-        vy=zeros,
-        ax=zeros,
-        ay=zeros,
-        yaw_rate=zeros,
-        steering=zeros,
-    )
-    return Log(
-        name=name,
-        timestamps_us=np.arange(num_ticks, dtype=np.int64) * 100_000,
-        map=Map.build(name, [], []),
-        ego=ego,
-        tracks=_one_parked_car(num_ticks),
-        traffic_lights=TrafficLights(["unused"], np.full((num_ticks, 1), 3)),  # .empty() fails on numpy 2
-        route_roadblock_ids=(),
-        driving_command=np.full(num_ticks, command),
-        metadata=LogMetadata(source="test"),
-    )
-
-
-def _one_parked_car(num_ticks: int) -> Tracks:
-    """A car parked 30 m to the side (``Tracks.empty`` cannot build zero objects yet)."""
-    full = np.ones((num_ticks, 1))
-    return Tracks(
-        tokens=["parked"],
-        types=[0],
-        x=0 * full,
-        y=30 * full,
-        heading=0 * full,
-        vx=0 * full,
-        vy=0 * full,
-        length=4.5 * full,
-        width=1.9 * full,
-        height=1.6 * full,
-        valid=full.astype(bool),
-    )
-
-
-def make_logs() -> list[Log]:
-    return [straight_log(f"log-{i}", speed) for i, speed in enumerate([0.0, 3.0, 8.0, 12.5])]
+from navsim_lite.scene import Scene
 
 
 class FakeScorer:
@@ -149,24 +96,6 @@ class SlowAgent(NoisyAgent):
 
         time.sleep(self.config.seconds_per_token * len(agent_inputs))
         return super().compute_trajectory(agent_inputs, scenes, seeds)
-
-
-def write_scene_dir(root: Path, splits: tuple[str, str, str] = ("test", "test", "train")) -> Path:
-    """Three fixture logs road-a, road-b, road-c (5 tokens each) as .mcap under ``root``, with a split index
-    that puts each log in the split ``splits`` names for it."""
-    from navsim_lite.io import SceneSet, write_log
-    from tests.fixtures.logs import straight_road_log
-
-    scene_set = SceneSet.create(root)
-    tokens: dict[str, list[str]] = {split: [] for split in splits}
-    for seed, (name, split) in enumerate(zip(("road-a", "road-b", "road-c"), splits, strict=True)):
-        log = straight_road_log(name=name, num_ticks=90, seed=seed)
-        scene_set.add_log(name, write_log(log, root / f"{name}.mcap"))
-        tokens[split] += log.tokens()
-    for split, split_tokens in tokens.items():
-        scene_set.set_split(split, split_tokens)
-    scene_set.write_index()
-    return root
 
 
 @dataclass

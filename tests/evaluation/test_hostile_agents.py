@@ -9,7 +9,8 @@ from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.results import read_scores_csv
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 HOSTILE = "tests.evaluation.helpers:HostileAgent"
 BAD_TOKEN = "log-2.0025"  # in chunk 4 of 7 (chunk_size 4)
@@ -19,7 +20,7 @@ def _run(tmp_path, name, action, **kwargs):
     overrides = (("misbehave_on", BAD_TOKEN), ("action", action))
     config = EvaluationConfig(
         agent=AgentSpec(HOSTILE, overrides),
-        source=LogsSource(make_logs()),
+        source=LogsSource(mapless_logs()),
         scorer_factory=fake_scorer_factory,
         out_dir=tmp_path / name,
         seed=3,

@@ -74,9 +74,10 @@ from pathlib import Path
 from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 evaluate(EvaluationConfig(AgentSpec("tests.evaluation.helpers:SlowAgent", (("seconds_per_token", "0.2"),)),
-         LogsSource(make_logs()), fake_scorer_factory, Path(sys.argv[1]), chunk_size=2, workers=2,
+         LogsSource(mapless_logs()), fake_scorer_factory, Path(sys.argv[1]), chunk_size=2, workers=2,
          progress=False))
 """
 

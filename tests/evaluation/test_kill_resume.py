@@ -13,7 +13,8 @@ from pathlib import Path
 from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 RUN = """
@@ -22,8 +23,9 @@ from pathlib import Path
 from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
-evaluate(EvaluationConfig(AgentSpec("tests.evaluation.helpers:SlowAgent"), LogsSource(make_logs()),
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
+evaluate(EvaluationConfig(AgentSpec("tests.evaluation.helpers:SlowAgent"), LogsSource(mapless_logs()),
          fake_scorer_factory, Path(sys.argv[1]), seed=11, chunk_size=4, progress=False,
          resume=len(sys.argv) > 2))
 """
@@ -45,7 +47,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     recomputed = []
     config = EvaluationConfig(
         AgentSpec("tests.evaluation.helpers:SlowAgent"),
-        LogsSource(make_logs()),
+        LogsSource(mapless_logs()),
         fake_scorer_factory,
         killed,
         seed=11,
@@ -61,7 +63,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     evaluate(
         EvaluationConfig(
             AgentSpec("tests.evaluation.helpers:SlowAgent"),
-            LogsSource(make_logs()),
+            LogsSource(mapless_logs()),
             fake_scorer_factory,
             reference,
             seed=11,

@@ -10,7 +10,8 @@ import pytest
 from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 ray = pytest.importorskip("ray")
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -35,7 +36,7 @@ def test_ray_backend_matches_local(tmp_path, local_ray):
     def config(name, backend, workers):
         return EvaluationConfig(
             agent=AgentSpec("tests.evaluation.helpers:NoisyAgent"),
-            source=LogsSource(make_logs()),
+            source=LogsSource(mapless_logs()),
             scorer_factory=fake_scorer_factory,
             out_dir=tmp_path / name,
             seed=5,

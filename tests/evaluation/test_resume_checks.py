@@ -15,7 +15,8 @@ from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.scoring import default_scorer_factory
 from navsim_lite.evaluation.sources import LogsSource, SceneDirSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import FakeScorer, fake_scorer_factory, make_logs
+from tests.evaluation.helpers import FakeScorer, fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 
 class OtherProfileScorer(FakeScorer):
@@ -33,7 +34,7 @@ class _Factory:
 def _config(out, scorer_factory=fake_scorer_factory, resume=False, source=None):
     return EvaluationConfig(
         AgentSpec("constant_velocity"),
-        source or LogsSource(make_logs()),
+        source or LogsSource(mapless_logs()),
         scorer_factory,
         out,
         chunk_size=4,

@@ -13,7 +13,8 @@ from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.results import SCORE_COLUMNS, SUB_SCORES, read_scores_csv
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 NOISY = "tests.evaluation.helpers:NoisyAgent"
 
@@ -23,7 +24,7 @@ def _config(tmp_path, name="run", agent="constant_velocity", overrides=(), **kwa
     defaults.update(kwargs)
     return EvaluationConfig(
         agent=AgentSpec(agent, tuple(overrides)),
-        source=LogsSource(make_logs(), split="test"),
+        source=LogsSource(mapless_logs(), split="test"),
         scorer_factory=fake_scorer_factory,
         out_dir=tmp_path / name,
         **defaults,

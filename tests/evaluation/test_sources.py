@@ -8,7 +8,7 @@ import pytest
 
 from navsim_lite.errors import InputError
 from navsim_lite.evaluation.sources import SceneDirSource
-from tests.evaluation.helpers import write_scene_dir
+from tests.fixtures.roads import write_scene_dir
 
 
 def test_split_narrows_the_tokens(scene_dir):

@@ -9,7 +9,7 @@ import numpy as np
 
 from navsim_lite.agent import FeatureBuilder, TargetBuilder
 from navsim_lite.scene import TrackType
-from tests.sensors.builders import car, make_log, straight_road_map
+from tests.fixtures.roads import car, log_on_map, walkway_road_map
 
 SPLIT = "train"
 NUM_TICKS = 80  # 3 tokens per log
@@ -32,8 +32,8 @@ def write_scene_dir(root: Path, names=("road-a", "road-b")) -> Path:
     scene_set = SceneSet.create(root)
     tokens: list[str] = []
     for index, name in enumerate(names):
-        log = make_log(
-            straight_road_map(), (0.0, 0.0, 0.0), 2.0 + index, scene_objects(), name=name, num_ticks=NUM_TICKS
+        log = log_on_map(
+            walkway_road_map(), (0.0, 0.0, 0.0), 2.0 + index, scene_objects(), name=name, num_ticks=NUM_TICKS
         )
         scene_set.add_log(name, write_log(log, root / f"{name}.mcap"))
         tokens += log.tokens()

@@ -156,8 +156,8 @@ def test_default_folder_follows_navsim_lite_cache(monkeypatch, tmp_path):
 
 def test_in_memory_sources_are_refused(tmp_path):
     from navsim_lite.evaluation.sources import LogsSource
-    from tests.sensors.builders import make_log, straight_road_map
+    from tests.fixtures.roads import log_on_map, walkway_road_map
 
-    log = make_log(straight_road_map(), (0.0, 0.0, 0.0), 1.0)
+    log = log_on_map(walkway_road_map(), (0.0, 0.0, 0.0), 1.0)
     with pytest.raises(InputError, match="keys shards by log file"):
         FeatureCache(tmp_path).load([CountingSpeed()], LogsSource([log]), log.tokens())

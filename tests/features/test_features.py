@@ -15,12 +15,12 @@ from navsim_lite.agents.perception.features import (
 )
 from navsim_lite.sensors import load_sensors, register_log
 from tests.features.helpers import scene_objects
-from tests.sensors.builders import car, make_log, straight_road_map
+from tests.fixtures.roads import car, log_on_map, walkway_road_map
 
 
 @pytest.fixture(scope="module")
 def log():
-    log = make_log(straight_road_map(), (0.0, 0.0, 0.0), 0.0, scene_objects(), name="features-test")
+    log = log_on_map(walkway_road_map(), (0.0, 0.0, 0.0), 0.0, scene_objects(), name="features-test")
     register_log(log)  # registered while the fixture holds it
     return log
 
@@ -68,7 +68,7 @@ def test_histogram_axes_range_and_clipping():
 
 def test_lidar_sees_a_car_ahead_left():
     def bev(objects):
-        log = make_log(straight_road_map(), (0.0, 0.0, 0.0), 0.0, objects, name="lidar-test")
+        log = log_on_map(walkway_road_map(), (0.0, 0.0, 0.0), 0.0, objects, name="lidar-test")
         register_log(log)
         return LidarBevFeatures().compute_features(log.scene(log.tokens()[0]).agent_input())["lidar_bev"][0]
 

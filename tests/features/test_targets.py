@@ -15,13 +15,13 @@ from navsim_lite.agents.perception.targets import (
 )
 from navsim_lite.scene import Map, MapArea, MapLayer, Polygon, TrackType
 from tests.features.helpers import scene_objects
-from tests.sensors.builders import car, make_log, straight_road_map
+from tests.fixtures.roads import car, log_on_map, walkway_road_map
 
 ROAD, WALKWAY, CENTRELINE, STATIC, VEHICLE, PEDESTRIAN = (BEV_CLASSES.index(c) for c in BEV_CLASSES[1:])
 
 
 def scene_of(objects, map_=None, ego=(0.0, 0.0, 0.0)):
-    log = make_log(map_ or straight_road_map(), ego, 0.0, objects, name="targets-test")
+    log = log_on_map(map_ or walkway_road_map(), ego, 0.0, objects, name="targets-test")
     return log.scene(log.tokens()[0])
 
 
@@ -85,7 +85,7 @@ def test_polygon_holes_stay_out():
     square = np.array([[2.0, -5.0], [12.0, -5.0], [12.0, 5.0], [2.0, 5.0]])
     hole = np.array([[5.0, -2.0], [9.0, -2.0], [9.0, 2.0], [5.0, 2.0]])
     junction = MapArea("junction", MapLayer.INTERSECTION, Polygon(square, (hole,)))
-    base = straight_road_map(x0=100.0, x1=200.0)  # the road starts beyond the BEV
+    base = walkway_road_map(x0=100.0, x1=200.0)  # the road starts beyond the BEV
     map_ = Map.build("holes", base.lanes.values(), base.roadblocks.values(), [junction])
     bev = bev_of([], map_)
     road = bev == ROAD

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from navsim_lite.io import write_log
-from tests.fixtures.logs import straight_road_log
+from tests.fixtures.roads import junction_road_log
 
 
 @pytest.fixture(scope="session")
 def small_log():
-    return straight_road_log()
+    return junction_road_log()
 
 
 @pytest.fixture(scope="session")
@@ -21,7 +21,7 @@ def small_log_path(small_log, tmp_path_factory):
 @pytest.fixture(scope="session")
 def long_log():
     """20 s at 10 Hz: a scene window is a third of the log."""
-    return straight_road_log("long-000001", num_ticks=200, num_tracks=40, num_segments=3)
+    return junction_road_log("long-000001", num_ticks=200, num_tracks=40, num_segments=3)
 
 
 @pytest.fixture(scope="session")

@@ -42,7 +42,7 @@ from navsim_lite.io.channels import (
 )
 from navsim_lite.io.reader import LogFile
 from navsim_lite.scene import AgentInput, EgoStatus, SensorRefs
-from tests.fixtures.logs import assert_same, straight_road_log
+from tests.fixtures.roads import assert_same, junction_road_log
 
 
 def _expected_scene(log, token, path):
@@ -61,7 +61,7 @@ def test_round_trip_is_exact(small_log, small_log_path):
 
 
 def test_round_trip_keeps_signed_zeros_and_extreme_values(tmp_path):
-    log = straight_road_log()
+    log = junction_road_log()
     log.ego.ax[3] = -0.0
     log.ego.x[4] = 1e300
     log.ego.steering[5] = 5e-324  # the smallest subnormal double
@@ -73,7 +73,7 @@ def test_round_trip_keeps_signed_zeros_and_extreme_values(tmp_path):
 
 
 def test_round_trip_without_tracks_or_traffic_lights(tmp_path):
-    log = straight_road_log(num_tracks=0, num_segments=1)
+    log = junction_road_log(num_tracks=0, num_segments=1)
     assert log.tracks.num_objects == 0 and len(log.traffic_lights.ids) == 0
     path = write_log(log, tmp_path / "empty.mcap")
     assert_same(log, read_log(path), "log")
@@ -157,7 +157,7 @@ def test_agent_input_matches_and_holds_no_future(small_log, small_log_path, tmp_
 
     walk(agent_input)
     # and changing the future in the file changes nothing the agent sees
-    changed = straight_road_log()
+    changed = junction_road_log()
     future = slice(current_tick + 1, None)
     changed.ego.x[future] += 50.0
     changed.ego.vx[future] = 0.0
@@ -178,19 +178,19 @@ def test_metadata_record(small_log, small_log_path):
 
 
 def test_same_log_gives_byte_identical_files(tmp_path):
-    first = write_log(straight_road_log(), tmp_path / "a" / "log.mcap")
-    second = write_log(straight_road_log(), tmp_path / "b" / "other-name.mcap")
+    first = write_log(junction_road_log(), tmp_path / "a" / "log.mcap")
+    second = write_log(junction_road_log(), tmp_path / "b" / "other-name.mcap")
     assert first.read_bytes() == second.read_bytes()
     assert first.stat().st_mode & 0o777 == 0o644  # not the 0600 of the temporary file
     # and so does another process (hash seeds, import order and the like must not matter)
     code = (
-        "import sys; from navsim_lite.io import write_log; from tests.fixtures.logs import straight_road_log; "
-        "write_log(straight_road_log(), sys.argv[1])"
+        "import sys; from navsim_lite.io import write_log; from tests.fixtures.roads import junction_road_log; "
+        "write_log(junction_road_log(), sys.argv[1])"
     )
     env = {**os.environ, "PYTHONHASHSEED": "12345", "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     subprocess.run([sys.executable, "-c", code, str(tmp_path / "process.mcap")], check=True, env=env)
     assert (tmp_path / "process.mcap").read_bytes() == first.read_bytes()
-    other_seed = write_log(straight_road_log(seed=8), tmp_path / "c.mcap")
+    other_seed = write_log(junction_road_log(seed=8), tmp_path / "c.mcap")
     assert other_seed.read_bytes() != first.read_bytes()
 
 
@@ -270,17 +270,17 @@ def test_bad_sensor_streams_are_refused(small_log, tmp_path):
 def test_write_validates_first_and_is_atomic(small_log_path, tmp_path):
     target = tmp_path / "log.mcap"
     target.write_bytes(small_log_path.read_bytes())
-    bad = straight_road_log()
+    bad = junction_road_log()
     bad.ego.y[12] = np.nan
     with pytest.raises(SceneLogError, match=r"log.mcap: ego.y: contains nan"):
         write_log(bad, target)
     assert target.read_bytes() == small_log_path.read_bytes()  # the old file is untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.mcap"]
-    bad = straight_road_log()
+    bad = junction_road_log()
     bad.timestamps_us = bad.timestamps_us - bad.timestamps_us[0] - 1
     with pytest.raises(SceneLogError, match=r"timestamps_us: negative timestamp -1"):
         write_log(bad, target)
-    bad = straight_road_log()
+    bad = junction_road_log()
     bad.metadata.extra = {"gain": float("nan")}
     with pytest.raises(SceneLogError, match=r"metadata.extra: is not JSON-serialisable"):
         write_log(bad, target)

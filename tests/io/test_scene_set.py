@@ -9,12 +9,12 @@ import pytest
 from navsim_lite.errors import InputError, SceneLogError
 from navsim_lite.io import SceneSet, write_log
 from navsim_lite.io.scene_set import INDEX_FORMAT
-from tests.fixtures.logs import assert_same, straight_road_log
+from tests.fixtures.roads import assert_same, junction_road_log
 
 
 @pytest.fixture(scope="module")
 def two_logs():
-    return [straight_road_log("town-000001", seed=1), straight_road_log("town-000002", num_ticks=80, seed=2)]
+    return [junction_road_log("town-000001", seed=1), junction_road_log("town-000002", num_ticks=80, seed=2)]
 
 
 @pytest.fixture

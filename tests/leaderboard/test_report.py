@@ -14,13 +14,14 @@ from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.leaderboard import load_runs
 from navsim_lite.leaderboard.report import most_contested_token, render_report
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs, straight_log
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_log, mapless_logs
 
 HOSTILE = "<script>alert(1)</script>"
 
 
 def _logs():
-    return [*make_logs(), straight_log(f"evil{HOSTILE}", 5.0)]
+    return [*mapless_logs(), mapless_log(f"evil{HOSTILE}", 5.0)]
 
 
 @pytest.fixture(scope="module")

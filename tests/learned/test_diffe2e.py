@@ -317,11 +317,11 @@ def test_checkpoint_round_trip_with_weights_only(tmp_path):
 
 def test_compute_trajectory_on_a_generated_log():
     from navsim_lite.sensors import register_log
-    from tests.evaluation.helpers import straight_log
+    from tests.fixtures.roads import mapless_log
 
     agent = fitted_agent(num_samples=2)
     agent.initialize()
-    log = straight_log("diffe2e", 8.0)
+    log = mapless_log("diffe2e", 8.0)
     register_log(log)  # an in-memory log: its sensors are rendered on demand
     tokens = log.tokens()[:2]
     plans = agent.compute_trajectory([log.agent_input(t) for t in tokens], seeds=[1, 2])

@@ -250,10 +250,10 @@ def test_a_checkpoint_of_another_configuration_is_refused_with_the_options_that_
 
 def test_compute_trajectory_on_a_generated_log_returns_20_scored_modes():
     from navsim_lite.sensors import register_log
-    from tests.evaluation.helpers import straight_log
+    from tests.fixtures.roads import mapless_log
 
     agent = fitted_agent()
-    log = straight_log("dd", 8.0)
+    log = mapless_log("dd", 8.0)
     register_log(log)  # an in-memory log: its sensors are rendered on demand
     tokens = log.tokens()[:2]
     plans = agent.compute_trajectory([log.agent_input(t) for t in tokens], seeds=[1, 2])

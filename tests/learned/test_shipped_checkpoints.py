@@ -10,7 +10,7 @@ import torch
 from navsim_lite.agent import Trajectory
 from navsim_lite.registry import resolve_agent_class
 from navsim_lite.sensors import register_log
-from tests.sensors.builders import car, make_log, straight_road_map
+from tests.fixtures.roads import car, log_on_map, walkway_road_map
 
 torch.set_num_threads(1)
 
@@ -19,8 +19,8 @@ SHIPPED = ("transfuser", "diffusiondrive", "diffe2e")
 
 @pytest.fixture(scope="module")
 def road_log():
-    log = make_log(
-        straight_road_map(),
+    log = log_on_map(
+        walkway_road_map(),
         ego_start=(0.0, -1.75, 0.0),
         ego_speed=8.0,
         objects=[car("lead", 25.0, -1.75)],

@@ -15,8 +15,8 @@ from navsim_lite.agents.transfuser.config import TransfuserConfig
 from navsim_lite.errors import InputError
 from navsim_lite.registry import resolve_agent_class
 from navsim_lite.sensors import register_log
+from tests.fixtures.roads import car, log_on_map, walkway_road_map
 from tests.learned.tiny_inputs import random_features, random_targets, tiny_perception_config
-from tests.sensors.builders import car, make_log, straight_road_map
 
 torch.set_num_threads(1)
 
@@ -85,8 +85,8 @@ def test_without_any_trained_weights_initialize_refuses(tmp_path, monkeypatch):
 @pytest.fixture(scope="module")
 def small_log():
     objects = [car("lead", 18.0, -1.75), car("oncoming", 30.0, 1.75, np.pi)]
-    log = make_log(
-        straight_road_map(), ego_start=(0.0, -1.75, 0.0), ego_speed=6.0, objects=objects, name="tf-0001"
+    log = log_on_map(
+        walkway_road_map(), ego_start=(0.0, -1.75, 0.0), ego_speed=6.0, objects=objects, name="tf-0001"
     )
     register_log(log)
     return log

@@ -5,7 +5,7 @@ from navsim_lite.planning.forecasts import constant_velocity_forecast
 from navsim_lite.planning.idm import IDMParameters, idm_acceleration, rollout_proposals
 from navsim_lite.planning.route import scene_route
 from navsim_lite.scene import TrackType
-from tests.planning.road import straight_log
+from tests.fixtures.roads import block_road_log
 
 TOKEN = "straight-000.0015"
 SPEEDS = np.array([0.2, 0.4, 0.6, 0.8, 1.0]) * 12.0
@@ -32,7 +32,7 @@ def test_idm_acceleration_matches_the_formula_and_clips():
 
 
 def test_free_road_proposals_approach_their_target_speed_path_major():
-    rollout = _rollout(straight_log(ego_speed=6.0), phantom=False)
+    rollout = _rollout(block_road_log(ego_speed=6.0), phantom=False)
     assert rollout.poses.shape == (15, 51, 3)
     np.testing.assert_array_equal(rollout.path_index, np.repeat([0, 1, 2], 5))
     np.testing.assert_allclose(rollout.target_speed, np.tile(SPEEDS, 3))
@@ -45,7 +45,7 @@ def test_free_road_proposals_approach_their_target_speed_path_major():
 
 
 def test_navsim_profile_first_step_brakes_for_the_phantom_leader():
-    log = straight_log(ego_speed=6.0)
+    log = block_road_log(ego_speed=6.0)
     phantom = _rollout(log, phantom=True)
     fixed = _rollout(log, phantom=False)
     # Gap clamped to 1 m in front of a stopped phantom: -3 m/s^2 for one step.
@@ -57,7 +57,7 @@ def test_navsim_profile_first_step_brakes_for_the_phantom_leader():
 
 
 def test_stopped_car_ahead_stops_every_proposal_behind_it():
-    log = straight_log(ego_speed=8.0, objects=[dict(x=45.0, y=0.0, speed=0.0)])
+    log = block_road_log(ego_speed=8.0, objects=[dict(x=45.0, y=0.0, speed=0.0)])
     rollout = _rollout(log, offsets=())
     stop_rear = 45.0 - 4.5 / 2
     ego_front = rollout.poses[:, :, 0] + 4.049
@@ -66,7 +66,7 @@ def test_stopped_car_ahead_stops_every_proposal_behind_it():
 
 
 def test_forecast_uses_the_current_frame_only():
-    log = straight_log(
+    log = block_road_log(
         objects=[
             dict(x=40.0, y=0.0, speed=4.0),
             dict(x=300.0, y=0.0, speed=0.0),  # beyond 100 m
@@ -87,7 +87,7 @@ def test_forecast_uses_the_current_frame_only():
 
 
 def test_forecast_flips_the_heading_of_objects_moving_backwards():
-    log = straight_log(objects=[dict(x=60.0, y=3.5, speed=-5.0)])
+    log = block_road_log(objects=[dict(x=60.0, y=3.5, speed=-5.0)])
     forecast = constant_velocity_forecast(log.scene(TOKEN))
     assert forecast.boxes[0, 0, 2] == pytest.approx(np.pi)
     assert forecast.boxes[10, 0, 0] < forecast.boxes[0, 0, 0]
@@ -98,7 +98,7 @@ def test_red_on_route_connector_stops_the_proposals_green_does_not():
     from navsim_lite.scene import TrafficLightStatus
 
     for signal, stops in ((TrafficLightStatus.RED, True), (TrafficLightStatus.GREEN, False)):
-        log = straight_log(ego_speed=8.0, signal_at=1, signal=signal)
+        log = block_road_log(ego_speed=8.0, signal_at=1, signal=signal)
         scene = log.scene(TOKEN)
         route, _, line = scene_route(scene)
         boxes = red_light_stops(scene, route.lane_ids)

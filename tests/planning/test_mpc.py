@@ -4,7 +4,7 @@ from navsim_lite.planning import mpc
 from navsim_lite.planning.forecasts import constant_velocity_forecast
 from navsim_lite.planning.idm import rollout_proposals
 from navsim_lite.planning.route import scene_route
-from tests.planning.road import straight_log
+from tests.fixtures.roads import block_road_log
 
 TOKEN = "straight-000.0015"
 
@@ -38,7 +38,7 @@ def _check_comfort_bounds(result):
 
 
 def test_free_road_accelerates_within_comfort_bounds():
-    _, _, result = _refine(straight_log(ego_speed=6.0))
+    _, _, result = _refine(block_road_log(ego_speed=6.0))
     assert result.success
     _check_comfort_bounds(result)
     assert result.speed[-1] > 9.0
@@ -46,7 +46,7 @@ def test_free_road_accelerates_within_comfort_bounds():
 
 
 def test_slow_leader_is_followed_with_a_gap_and_an_infeasible_start_accel_is_clipped():
-    log = straight_log(ego_speed=10.0, objects=[dict(x=45.0, y=0.0, speed=4.0)])
+    log = block_road_log(ego_speed=10.0, objects=[dict(x=45.0, y=0.0, speed=4.0)])
     scene, forecast, result = _refine(log, initial_accel=-9.0)
     assert result.success
     _check_comfort_bounds(result)
@@ -56,7 +56,7 @@ def test_slow_leader_is_followed_with_a_gap_and_an_infeasible_start_accel_is_cli
 
 
 def test_solver_failure_falls_back_to_the_proposal(monkeypatch):
-    log = straight_log(ego_speed=6.0)
+    log = block_road_log(ego_speed=6.0)
     problem = mpc._problem(log.vehicle, mpc.MPCWeights())
     monkeypatch.setattr(problem, "solve", lambda values, gx, gu: (gx, False))
     _, _, result = _refine(log)
@@ -70,7 +70,7 @@ def test_mpc_planner_is_counted_and_stays_comfortable_and_collision_free():
     from navsim_lite.planning.pdm_closed import plan_scene
     from navsim_lite.scoring import score_plans
 
-    log = straight_log(ego_speed=10.0, objects=[dict(x=60.0, y=0.0, speed=5.0)])
+    log = block_road_log(ego_speed=10.0, objects=[dict(x=60.0, y=0.0, speed=5.0)])
     scene = log.scene(TOKEN)
     before = dict(mpc.OUTCOME_COUNTS)
     plan = mpc.plan_mpc_scene(scene)
@@ -90,7 +90,7 @@ def test_a_lead_that_brakes_after_the_current_frame_fails_pdm_closed_but_not_the
     from navsim_lite.geometry.se2 import absolute_to_relative
     from navsim_lite.planning.pdm_closed import plan_pdm_closed
 
-    log = straight_log(ego_speed=10.0, objects=[dict(x=30.0, y=0.0, speed=8.0)])
+    log = block_road_log(ego_speed=10.0, objects=[dict(x=30.0, y=0.0, speed=8.0)])
     t = np.arange(log.num_ticks) * 0.1
     braking = np.clip(t - 1.5, 0.0, 8.0)  # 8 m/s until the token's frame (1.5 s), then -1 m/s^2 to a stop
     log.tracks.x[:, 0] = 30.0 + 8.0 * np.minimum(t, 1.5) + 8.0 * braking - 0.5 * braking**2

@@ -11,7 +11,8 @@ from navsim_lite.agents.constant_velocity import ConstantVelocityAgent
 from navsim_lite.evaluation import EvaluationConfig, evaluate
 from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import fake_scorer_factory, make_logs
+from tests.evaluation.helpers import fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 MULTI_MODE = "tests.reporting.helpers:MultiModeAgent"
 SHIFTED = "tests.reporting.helpers:ShiftedAgent"
@@ -50,7 +51,7 @@ def fake_run(out: Path, agent: str, overrides=(), limit: int | None = None, seed
     evaluate(
         EvaluationConfig(
             agent=AgentSpec(agent, tuple(overrides)),
-            source=LogsSource(make_logs(), split="test"),
+            source=LogsSource(mapless_logs(), split="test"),
             scorer_factory=fake_scorer_factory,
             out_dir=out,
             seed=seed,

@@ -8,11 +8,11 @@ from navsim_lite.scenes.filters import (
     human_plan,
     judge_token,
 )
-from tests.planning.road import straight_log
+from tests.fixtures.roads import block_road_log
 
 
 def _scenes():
-    log = straight_log(ego_speed=8.0, num_ticks=101)
+    log = block_road_log(ego_speed=8.0, num_ticks=101)
     return [log.scene(token) for token in log.tokens()]
 
 

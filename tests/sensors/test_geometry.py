@@ -8,7 +8,7 @@ import pytest
 from navsim_lite.scene import TrackType
 from navsim_lite.sensors import SensorRenderer, Surface, attach_calibration
 from navsim_lite.sensors.world import EDGE_INSET_M
-from tests.sensors.builders import at_pose, car, make_log, moved_map, straight_road_map
+from tests.fixtures.roads import at_pose, car, log_on_map, moved_map, walkway_road_map
 
 EGO_LOCAL = (0.0, -1.75)  # the ego starts in the right lane of the straight road
 BOX_GAP_M = 20.0  # rear face of the car ahead, metres ahead of the ego's rear axle
@@ -23,8 +23,8 @@ def _scene(pose, with_car=True, seed=7, extra=()):
     if with_car:
         cx, cy = at_pose(pose, EGO_LOCAL[0] + BOX_GAP_M + CAR["length"] / 2, EGO_LOCAL[1])
         objects.append(car("lead", cx, cy, pose[2], **CAR))
-    log = make_log(
-        moved_map(straight_road_map(), pose), ego_start=(ego_x, ego_y, pose[2]), objects=objects, seed=seed
+    log = log_on_map(
+        moved_map(walkway_road_map(), pose), ego_start=(ego_x, ego_y, pose[2]), objects=objects, seed=seed
     )
     log.validate()
     return log

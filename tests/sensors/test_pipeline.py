@@ -21,12 +21,12 @@ from navsim_lite.sensors import (
     render_sensor_messages,
 )
 from navsim_lite.sensors.calibration import CameraConfig, rig_of_log
-from tests.sensors.builders import car, intersection_map, make_log
+from tests.fixtures.roads import car, intersection_map, log_on_map
 
 
 def _junction_log(seed=7, name="junction-0001"):
     objects = [car("a", -15.0, -1.75), car("b", 8.0, 1.75, np.pi), ("p", 1, 1.0, -5.5, 0.0, 0.5, 0.5, 1.7)]
-    return make_log(
+    return log_on_map(
         intersection_map(),
         ego_start=(-40.0, -1.75, 0.0),
         ego_speed=5.0,
@@ -237,9 +237,10 @@ def test_the_runner_gives_an_agent_only_the_sensors_it_declares(tmp_path, monkey
         evaluate(config)
         return list(helpers.SENSORS_SEEN)
 
-    # no sensors declared: no references, so loading refuses and nothing is read or rendered
+    # no sensors declared: references that allow none (they still name the log), so loading refuses and
+    # nothing is read or rendered
     seen = run("SensorSpyAgent")
-    assert len(seen) == 2 and all(refs is None for _, refs, _ in seen)
+    assert len(seen) == 2 and all(refs.frames == () and refs.log_name == log.name for _, refs, _ in seen)
     assert all(isinstance(loaded, InputError) and "asks for none" in str(loaded) for _, _, loaded in seen)
     assert renders == []
     # the current LiDAR sweep declared: that frame alone, without the camera

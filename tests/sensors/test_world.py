@@ -10,7 +10,7 @@ from navsim_lite.scene import BoundaryType, MapLayer
 from navsim_lite.sensors import Surface
 from navsim_lite.sensors.mesh import clean_ring, triangulate_ring
 from navsim_lite.sensors.world import StaticWorld, lane_marking
-from tests.sensors.builders import intersection_map
+from tests.fixtures.roads import intersection_map
 
 CLUTTER = (Surface.BUILDING, Surface.POLE, Surface.TREE)
 
@@ -78,9 +78,9 @@ def test_pure_python_backend_agrees_with_embree():
     from navsim_lite.sensors.lidar import beam_directions
     from navsim_lite.sensors.raycast import RayCaster
     from navsim_lite.sensors.world import tick_world
-    from tests.sensors.builders import car, make_log
+    from tests.fixtures.roads import car, log_on_map
 
-    log = make_log(intersection_map(), ego_start=(-30.0, -1.75, 0.0), objects=[car("a", -10.0, -1.75)])
+    log = log_on_map(intersection_map(), ego_start=(-30.0, -1.75, 0.0), objects=[car("a", -10.0, -1.75)])
     world = tick_world(StaticWorld.build(log.map, seed=1), log, 0, radius=60.0)
     directions, _ = beam_directions(LidarConfig(beams=4, azimuth_steps=64))
     origin = np.array([1.5, 0.0, 2.0])

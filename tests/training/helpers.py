@@ -19,7 +19,7 @@ from torch import nn
 
 from navsim_lite.agent import Agent, AgentConfig, FeatureBuilder, TargetBuilder
 from navsim_lite.agents.ego_status_mlp.features import EgoStatusFeatures, TrajectoryTarget
-from tests.evaluation.helpers import write_scene_dir
+from tests.fixtures.roads import write_scene_dir
 
 TINY_AGENT = "tests.training.helpers:TinyAgent"
 
