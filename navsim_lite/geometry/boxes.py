@@ -87,6 +87,8 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     lead = np.broadcast_shapes(a.shape[:-2], b.shape[:-2])
     a = np.broadcast_to(np.asarray(a, dtype=np.float64), lead + (4, 2)).reshape(-1, 4, 2)
     b = np.broadcast_to(np.asarray(b, dtype=np.float64), lead + (4, 2)).reshape(-1, 4, 2)
+    if a.flags.writeable != b.flags.writeable:  # the kernel loops over (a[i], b[i]): one array type
+        a, b = (x if x.flags.writeable else x.copy() for x in (a, b))
     return _rectangles_overlap(a, b).reshape(lead)
 
 
@@ -103,23 +105,17 @@ def _projection_separates(a, b, axis_x, axis_y) -> bool:
 
 
 @njit(cache=True)
-def _edges_separate(rectangle, a, b) -> bool:
-    """Whether the normal (-dy, dx) of edge 0 -> 1 or 1 -> 2 of ``rectangle`` separates a and b."""
-    separated = False
-    for e in range(2):
-        dx = rectangle[e + 1, 0] - rectangle[e, 0]
-        dy = rectangle[e + 1, 1] - rectangle[e, 1]
-        if _projection_separates(a, b, -dy, dx):
-            separated = True
-    return separated
-
-
-@njit(cache=True)
 def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # two calls, not a loop over (a[i], b[i]): a and b may differ in type (a broadcast input is read-only)
     out = np.empty(len(a), dtype=np.bool_)
     for i in range(len(a)):
-        out[i] = not (_edges_separate(a[i], a[i], b[i]) | _edges_separate(b[i], a[i], b[i]))
+        overlap = True
+        for rectangle in (a[i], b[i]):
+            for e in range(2):  # normals (-dy, dx) of the edges 0 -> 1 and 1 -> 2
+                dx = rectangle[e + 1, 0] - rectangle[e, 0]
+                dy = rectangle[e + 1, 1] - rectangle[e, 1]
+                if _projection_separates(a[i], b[i], -dy, dx):
+                    overlap = False
+        out[i] = overlap
     return out
 
 
@@ -258,6 +254,18 @@ def _point_to_segment_squared(px: float, py: float, ax: float, ay: float, bx: fl
     t = min(max((rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-12), 0.0), 1.0)
     dx, dy = rx - t * ex, ry - t * ey
     return dx * dx + dy * dy
+
+
+@njit(cache=True)
+def _edges_separate(rectangle, a, b) -> bool:
+    """Whether the normal (-dy, dx) of edge 0 -> 1 or 1 -> 2 of ``rectangle`` separates a and b (a
+    function, not a loop over (a, b) as in `_rectangles_overlap`: here a and b may differ in array type)."""
+    for e in range(2):
+        dx = rectangle[e + 1, 0] - rectangle[e, 0]
+        dy = rectangle[e + 1, 1] - rectangle[e, 1]
+        if _projection_separates(a, b, -dy, dx):
+            return True
+    return False
 
 
 @njit(cache=True)
