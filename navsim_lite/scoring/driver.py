@@ -13,6 +13,8 @@ and the shared ego geometry of `ProposalRows` (each computed once, on first use)
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from navsim_lite.errors import InputError
@@ -108,7 +110,7 @@ def score_rows(
     )  # fmt: skip
     zero = np.where(valid, 1.0, 0.0)
     terms: dict[str, MetricOutput] = {}
-    details: dict[str, np.ndarray] = {"ego_areas": rows.ego_areas}
+    details: dict[str, Any] = {"ego_areas": rows.ego_areas}
     for metric in formula.METRICS:
         output = metric.evaluate(rows, terms)
         values = output.values
@@ -124,6 +126,8 @@ def score_rows(
             explanations[row].append(explanation)
     for i in np.flatnonzero(~valid):
         explanations[i] = [Explanation("valid", None, None, reasons[i] or "invalid proposal")]
+    if explain:
+        details.update(_closest_approach(rows))
     named = {name: columns.pop(name) for name in list(columns) if name in ScoreResult.__dataclass_fields__}
     if version == "v2":
         named["epdms"] = score * zero
@@ -138,6 +142,27 @@ def score_rows(
         **named,
         **details,
     )
+
+
+def _closest_approach(rows: ProposalRows) -> dict[str, Any]:
+    """``clearance_m`` and ``clearance_s`` ``(R,)`` (NaN on invalid rows and where there is no object) and
+    ``clearance_object``, "TYPE token" per row (None there)."""
+    distance, step, nearest = rows.closest_approach()
+    found = (nearest >= 0) & rows.valid
+    names: dict[tuple[int, int], str] = {}  # once per object: a vocabulary's rows share a few
+    for r in np.flatnonzero(found):
+        key = (int(rows.row_scene[r]), int(nearest[r]))
+        if key not in names:
+            token, type_name = rows.describe(r, key[1])
+            names[key] = f"{type_name} {token}"
+    scenes, objects = rows.row_scene.tolist(), nearest.tolist()
+    return {
+        "clearance_m": np.where(found, distance, np.nan),
+        "clearance_s": np.where(found, np.round(step * rows.interval_s, 10), np.nan),
+        "clearance_object": [
+            names[scenes[r], objects[r]] if ok else None for r, ok in enumerate(found.tolist())
+        ],
+    }
 
 
 def scene_initial_state(scene: ScoringScene) -> np.ndarray:

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory, make_logs
+from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory
+from tests.fixtures.roads import mapless_logs
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONSOLE_SCRIPT = Path(sys.executable).with_name("navsim-lite")
@@ -284,7 +285,7 @@ def test_user_strings_reach_rich_as_text(tmp_path, capsys):
     summary = evaluate(
         EvaluationConfig(
             agent=AgentSpec(f"{__name__}:MarkupNameAgent"),
-            source=LogsSource(make_logs()),
+            source=LogsSource(mapless_logs()),
             scorer_factory=fake_scorer_factory,
             out_dir=tmp_path / "run",
             progress=True,

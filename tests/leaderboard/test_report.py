@@ -14,13 +14,14 @@ from navsim_lite.evaluation.sources import LogsSource
 from navsim_lite.leaderboard import load_runs
 from navsim_lite.leaderboard.report import most_contested_token, render_report
 from navsim_lite.registry import AgentSpec
-from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory, make_logs, straight_log
+from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory
+from tests.fixtures.roads import mapless_log, mapless_logs
 
 HOSTILE = "<script>alert(1)</script>"
 
 
 def _logs():
-    return [*make_logs(), straight_log(f"evil{HOSTILE}", 5.0)]
+    return [*mapless_logs(), mapless_log(f"evil{HOSTILE}", 5.0)]
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +81,7 @@ def test_report_draws_user_strings_literally_and_escapes_them(tmp_path, monkeypa
         evaluate(
             EvaluationConfig(
                 agent=AgentSpec(f"{__name__}:{agent.__name__}"),
-                source=LogsSource(make_logs(), split="test"),
+                source=LogsSource(mapless_logs(), split="test"),
                 scorer_factory=fake_scorer_factory,
                 out_dir=tmp_path / agent.__name__,
                 progress=False,
@@ -104,7 +105,7 @@ def test_report_draws_user_strings_literally_and_escapes_them(tmp_path, monkeypa
 def test_scene_picture_of_a_token_with_dollars_is_drawn(tmp_path):
     from navsim_lite.scenes.plot import plot_scene
 
-    log = straight_log("a$x^$b", 5.0)  # a log name from a hand-written index.json: any string
+    log = mapless_log("a$x^$b", 5.0)  # a log name from a hand-written index.json: any string
     out = plot_scene(log.scene(log.tokens()[0]), tmp_path / "scene.png")
     assert out.read_bytes().startswith(b"\x89PNG")
 
