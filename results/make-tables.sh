@@ -13,14 +13,26 @@ learned=$(ls -d "$R"/*-s[0-9]-test)
 paired() { navsim-lite report table "$@" --seeds-group-by agent | sed -n '/^| comparison/,/^Per-token/p'; echo; }
 paired $learned --paired diffe2e diffusiondrive
 paired $learned --paired diffe2e transfuser
+paired $learned --paired diffusiondrive transfuser
 paired $learned "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
 paired $learned "$R/ego_status_mlp-test" --paired diffe2e ego_status_mlp
 echo "### diffe2e inference ablations (test)"; echo
 navsim-lite report table "$R/diffe2e-s0-test" results/ablation/diffe2e-s0-*; echo
+echo "### diffusiondrive inference ablations (test, seed 0)"; echo
+navsim-lite report table "$R/diffusiondrive-s0-test" results/ablation/diffusiondrive-s0-*; echo
+echo "### diffe2e training ablations, one seed (test)"; echo
+navsim-lite report table "$R/diffe2e-s0-test" "$R"/diffe2e-s0-*-test
+echo
+# one paired row per ablation against its agent's seed-0 run (header once)
+header=yes
+for ablation in "$R"/diffe2e-s0-*-test; do
+  name=$(basename "$ablation"); base="${name%%-s0-*}"
+  rows=$(navsim-lite report table "$R/$base-s0-test" "$ablation" \
+    --paired "$base ($name)" "$base ($base-s0-test)" | sed -n '/^| comparison/,/^$/p' | sed '/^$/d')
+  if [ $header = yes ]; then echo "$rows"; header=no; else echo "$rows" | tail -n +3; fi
+done
+echo
 echo "### training length (test)"; echo
 navsim-lite report table "$R/transfuser-s0-test" "$R"/transfuser-s0-e10-test 2>/dev/null || true
 navsim-lite report table "$R/transfuser-s0-e10-test" "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp \
   | sed -n '/^| comparison/,/^Per-token/p'
-echo; echo "### diffe2e training stages (test)"; echo
-navsim-lite report table "$R/diffe2e-s0-test" "$R/diffe2e-s0-onestage-test" \
-  --paired "diffe2e (diffe2e-s0-onestage-test)" "diffe2e (diffe2e-s0-test)"
