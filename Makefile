@@ -1,5 +1,5 @@
 # Two commands do all the set-up on a fresh machine (Python >= 3.10 with venv):
-#   make eval   installs navsim-lite into .venv and runs the main job (evaluation on the bundled default scenes)
+#   make eval   installs navsim-lite (no torch: the shipped agents run on ONNX Runtime) into .venv and runs the main job
 #   make test   installs navsim-lite with the test tools into .venv, then lints and runs the test suite
 PYTHON ?= python3
 VENV ?= .venv
@@ -11,13 +11,13 @@ PYTEST_ARGS ?=
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --progress-bar on --upgrade pip
 
 install: $(BIN)/python
-	$(BIN)/pip install --quiet -e ".[learning]"
+	$(BIN)/pip install --progress-bar on -e .
 
 install-dev: $(BIN)/python
-	$(BIN)/pip install --quiet -e ".[learning,ray,dev]"
+	$(BIN)/pip install --progress-bar on -e ".[learning,ray,dev]"
 
 eval: install
 	$(BIN)/navsim-lite eval --agent $(AGENT)

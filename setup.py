@@ -18,5 +18,16 @@ for folder, package in MAPPED_FOLDERS.items():
     packages.append(package)
     packages.extend(f"{package}.{sub}" for sub in find_packages(folder))
 
-DATA_FILES = ["*.proto", "*.json", "*.pt", "*.safetensors", "*.npz", "*.html", "*.css", "*.xml", "*.mcap"]
+DATA_FILES = [
+    "*.proto",
+    "*.json",
+    "*.pt",
+    "*.onnx",
+    "*.safetensors",
+    "*.npz",
+    "*.html",
+    "*.css",
+    "*.xml",
+    "*.mcap",
+]
 setup(packages=packages, package_dir=package_dir, package_data={pkg: DATA_FILES for pkg in packages})

@@ -3,9 +3,9 @@
     .venv/bin/python bench/bench_agents.py [--agents transfuser,...] [--repeats 20] [--steps 10]
 
 Per agent: parameters of the shared perception trunk and of the rest (the planning head); batch-1
-inference latency (median of ``--repeats``) with 1 and 2 torch threads; and the time of one training step
-at batch 32 (forward, loss, backward, clipping, AdamW) with 1 and 2 threads, as median seconds and
-samples/s. Inputs are random tensors of the feature and target shapes; the agents are timed interleaved,
+inference latency (median of ``--repeats``) with 1 and 2 torch threads, and of the shipped ONNX export on
+ONNX Runtime (one thread, as eval runs it); and the time of one training step at batch 32 (forward, loss,
+backward, clipping, AdamW) with 1 and 2 threads, as median seconds and samples/s. Inputs are random tensors of the feature and target shapes; the agents are timed interleaved,
 repeat by repeat, so that load on a shared machine hits all of them alike.
 """
 
@@ -19,6 +19,7 @@ import torch
 
 from navsim_lite.agent import torch_generator
 from navsim_lite.agents.perception.decoder import Perception
+from navsim_lite.inference.onnx_runtime import OnnxPlanner
 from navsim_lite.registry import resolve_agent_class
 from navsim_lite.training.protocol import PROTOCOL, TrainingSchedule
 
@@ -68,6 +69,9 @@ class Bench:
         self.agent.fit_data_statistics(self.batch[1]["trajectory"].numpy())
         optimizers = self.agent.optimizers(TrainingSchedule(epochs=1, steps_per_epoch=1000))
         self.optimizer = optimizers[0] if isinstance(optimizers, tuple) else optimizers
+        self.onnx = OnnxPlanner(cls.shipped_onnx())
+        self.onnx_features = {key: value.numpy() for key, value in self.one[0].items()}
+        self.onnx_latency: list[float] = []
         self.latency: dict[int, list[float]] = {n: [] for n in THREAD_COUNTS}
         self.step: dict[int, list[float]] = {n: [] for n in THREAD_COUNTS}
 
@@ -76,6 +80,11 @@ class Bench:
         start = time.perf_counter()
         with torch.no_grad():
             self.agent.forward(self.one[0], generators=[torch_generator(0)])
+        return time.perf_counter() - start
+
+    def infer_onnx(self) -> float:
+        start = time.perf_counter()
+        self.onnx.predictions(self.onnx_features, [0])
         return time.perf_counter() - start
 
     def train_step(self) -> float:
@@ -100,6 +109,11 @@ def main() -> None:
 
     rng = np.random.default_rng(0)
     benches = [Bench(name, rng) for name in args.agents.split(",")]
+    for bench in benches:
+        bench.infer_onnx()
+    for _ in range(args.repeats):
+        for bench in benches:
+            bench.onnx_latency.append(bench.infer_onnx())
     for threads in THREAD_COUNTS:
         torch.set_num_threads(threads)
         for bench in benches:  # warm-up: first calls allocate and pick kernels
@@ -117,7 +131,7 @@ def main() -> None:
     print(f"{'agent':<16}{'trunk params':>13}{'head params':>12}", end="")
     for threads in THREAD_COUNTS:
         print(f"{f'b1 ms {threads}t':>12}{f'b32 s {threads}t':>12}{'samples/s':>10}", end="")
-    print(f"{'x b1 ' + base.name:>18}{'x b32 ' + base.name:>18}")
+    print(f"{'x b1 ' + base.name:>18}{'x b32 ' + base.name:>18}{'b1 ms onnx':>12}{'x onnx':>8}")
     for bench in benches:
         print(f"{bench.name:<16}{bench.trunk_parameters:>13,}{bench.head_parameters:>12,}", end="")
         for threads in THREAD_COUNTS:
@@ -126,7 +140,10 @@ def main() -> None:
         threads = THREAD_COUNTS[-1]
         latency_ratio = np.median(bench.latency[threads]) / np.median(base.latency[threads])
         step_ratio = np.median(bench.step[threads]) / np.median(base.step[threads])
-        print(f"{latency_ratio:>18.2f}{step_ratio:>18.2f}")
+        onnx = np.median(bench.onnx_latency)
+        print(
+            f"{latency_ratio:>18.2f}{step_ratio:>18.2f}{onnx * 1e3:>12.1f}{onnx / np.median(base.onnx_latency):>8.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -36,6 +36,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 NUM_POSES = 8  # NAVSIM: 4 s at 0.5 s
 INTERVAL_S = 0.5
+# The predictions a plan is made of (`predictions_to_trajectories`): the driven poses (B, N, 3), and for a
+# multi-modal agent every mode (B, K, N, 3) with its score (B, K).
+PLAN_OUTPUTS = ("trajectory", "trajectories", "scores")
 
 
 @dataclass(frozen=True)
@@ -287,9 +290,13 @@ class Agent:
         return {"agent": self.name, "state_dict": self.model.state_dict()}
 
     def load_checkpoint(self, path: Path) -> None:
-        import torch
-
         path = Path(path)
+        try:
+            import torch
+        except ModuleNotFoundError:
+            raise InputError(
+                f"--checkpoint {path}: torch weights need torch (pip install 'navsim-lite[learning]')"
+            ) from None
         if self.model is None:
             raise InputError(f"--checkpoint {path}: agent {self.name!r} has no weights to load")
         if not path.is_file():
@@ -348,31 +355,40 @@ def _merge(parts) -> dict[str, np.ndarray]:
     return merged
 
 
+def collate_arrays(samples: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Stack per-sample arrays into batched float32 arrays (batch axis first)."""
+    if not samples:
+        return {}
+    return {key: np.stack([s[key] for s in samples]).astype(np.float32) for key in samples[0]}
+
+
 def collate(samples: Sequence[Mapping[str, np.ndarray]]) -> dict[str, torch.Tensor]:
     """Stack per-sample arrays into batched float32 tensors (batch axis first)."""
     import torch
 
-    if not samples:
-        return {}
-    return {
-        key: torch.from_numpy(np.stack([s[key] for s in samples]).astype(np.float32)) for key in samples[0]
-    }
+    return {key: torch.from_numpy(array) for key, array in collate_arrays(samples).items()}
 
 
-def predictions_to_trajectories(
-    predictions: Mapping[str, torch.Tensor], interval_s: float
-) -> list[Trajectory]:
-    poses = predictions["trajectory"].detach().cpu().double().numpy()
+def _float64(values) -> np.ndarray:
+    """A torch tensor or a numpy array as float64 numpy (ONNX Runtime returns numpy)."""
+    if hasattr(values, "detach"):
+        values = values.detach().cpu().double().numpy()
+    return np.asarray(values, dtype=np.float64)
+
+
+def predictions_to_trajectories(predictions: Mapping[str, Any], interval_s: float) -> list[Trajectory]:
+    """`PLAN_OUTPUTS` (torch tensors or numpy arrays) as one `Trajectory` per batch row."""
+    poses = _float64(predictions["trajectory"])
     modes = predictions.get("trajectories")
     scores = predictions.get("scores")
     if modes is None:
         return [Trajectory(p, interval_s) for p in poses]
-    modes = modes.detach().cpu().double().numpy()
-    scores = scores.detach().cpu().double().numpy()
+    modes, scores = _float64(modes), _float64(scores)
     return [Trajectory(p, interval_s, m, s) for p, m, s in zip(poses, modes, scores, strict=True)]
 
 
 __all__ = [
+    "PLAN_OUTPUTS",
     "Agent",
     "AgentConfig",
     "FeatureBuilder",
@@ -381,6 +397,7 @@ __all__ = [
     "Trajectory",
     "TrajectorySampling",
     "collate",
+    "collate_arrays",
     "numpy_generator",
     "predictions_to_trajectories",
     "token_seed",

@@ -38,3 +38,15 @@ def bundled_scenes(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def bundled_metric_cache(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("bundled_metric_cache")
+
+
+@pytest.fixture(scope="session")
+def shipped_road_log():
+    """A two-lane road with a lead car and an oncoming one, its sensors registered: what the shipped
+    agents' tests plan on (tests/inference/shipped_inputs.py builds it)."""
+    from navsim_lite.sensors import register_log
+    from tests.inference.shipped_inputs import road_log
+
+    log = road_log()
+    register_log(log)
+    return log

@@ -52,6 +52,7 @@ def test_mapped_folders_install_under_navsim_lite(wheel_names):
 def test_package_data_is_in_the_wheel(wheel_names):
     for agent in ("ego_status_mlp", "transfuser", "diffusiondrive", "diffe2e"):
         assert f"navsim_lite/agents/{agent}/checkpoint.pt" in wheel_names
+        assert f"navsim_lite/agents/{agent}/model.onnx" in wheel_names
     assert any(n.startswith("navsim_lite/io/schemas/") and n.endswith(".proto") for n in wheel_names)
 
 

@@ -9,15 +9,15 @@ alone, the trunk frozen (no gradients, eval mode); the terms that are not minimi
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Literal
-
-import torch
+from typing import TYPE_CHECKING, Literal
 
 from navsim_lite.agents.diffe2e.config import DiffE2EConfig
-from navsim_lite.agents.diffe2e.loss import planning_losses
-from navsim_lite.agents.diffe2e.model import DiffE2EModel
 from navsim_lite.agents.perception.learned import LearnedAgent
-from navsim_lite.agents.perception.loss import perception_losses
+
+if TYPE_CHECKING:  # pragma: no cover
+    import torch
+
+    from navsim_lite.agents.diffe2e.model import DiffE2EModel
 
 Stage = Literal["perception", "planning", "joint"]
 
@@ -34,6 +34,8 @@ class DiffE2EAgent(LearnedAgent):
         self.stage: Stage = "joint" if self.config.training_stages == "one_stage" else "perception"
 
     def build_model(self) -> DiffE2EModel:
+        from navsim_lite.agents.diffe2e.model import DiffE2EModel
+
         return DiffE2EModel(self.config)
 
     def on_epoch_start(self, epoch: int, num_epochs: int) -> None:
@@ -53,6 +55,9 @@ class DiffE2EAgent(LearnedAgent):
     ) -> dict[str, torch.Tensor]:
         """``loss`` (what this stage minimises) and every weighted term, detached: ``trajectory``,
         ``speed_class``, ``speed``, ``planning`` and the perception terms."""
+        from navsim_lite.agents.diffe2e.loss import planning_losses
+        from navsim_lite.agents.perception.loss import perception_losses
+
         planning = planning_losses(predictions, targets, self.model.speed_class_weights, self.config)
         perception = perception_losses(predictions, targets, self.config.perception)
         if self.stage == "perception":

@@ -13,8 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from navsim_lite.agents.perception.config import LearnedAgentConfig, PerceptionConfig
-from navsim_lite.agents.perception.diffusion import TimestepSpacing
+from navsim_lite.agents.perception.config import LearnedAgentConfig, PerceptionConfig, TimestepSpacing
 
 DecoderMode = Literal["hybrid", "full_diffusion", "full_supervision"]
 PredictionType = Literal["sample", "epsilon"]

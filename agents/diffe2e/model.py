@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from navsim_lite.agent import PLAN_OUTPUTS
 from navsim_lite.agents.diffe2e.config import DiffE2EConfig
 from navsim_lite.agents.diffe2e.loss import NUM_SPEED_CLASSES, speed_class_weights
 from navsim_lite.agents.diffe2e.schedule import (
@@ -253,7 +254,9 @@ class DiffE2EModel(nn.Module):
         scene_tokens = self.condition.scene_tokens(perception, features["status"])
         predictions: dict[str, torch.Tensor] = dict(perception)
         if not self.training:
-            predictions.update(self._sample(scene_tokens, generators))
+            predictions.update(
+                self._sample(scene_tokens, self.draw_start_noise(generators, len(scene_tokens)))
+            )
         if targets is not None:
             training_pass = self._training_pass(scene_tokens, targets["trajectory"], generators)
             one_call_plan = training_pass.pop("trajectory")
@@ -261,6 +264,29 @@ class DiffE2EModel(nn.Module):
                 predictions["trajectory"] = one_call_plan
             predictions.update(training_pass)
         return predictions
+
+    def plan(
+        self, features: Mapping[str, torch.Tensor], noise: torch.Tensor | None
+    ) -> dict[str, torch.Tensor]:
+        """The sampler's plan alone (what eval drives): ``trajectory (B, 8, 3)``, plus ``trajectories`` and
+        ``scores`` when ``num_samples > 1``, from the start noise as drawn, ``(B, K, 8, 3)``
+        (`start_noise_draws`; None without diffusion).
+        The eval-mode `forward` is this with the noise drawn from the generators; the ONNX export is this
+        graph, with the noise an input."""
+        perception = self.perception(features)
+        scene_tokens = self.condition.scene_tokens(perception, features["status"])
+        planned = self._sample(scene_tokens, noise)
+        return {key: planned[key] for key in PLAN_OUTPUTS if key in planned}
+
+    @property
+    def start_noise_draws(self) -> tuple[int, tuple[int, int]] | None:
+        """Per token ``num_samples`` draws of (poses, 3) from its generator (`draw_start_noise`), or None
+        when the decoder does not diffuse."""
+        return (self.config.num_samples, (self.config.num_poses, 3)) if self.decoder.diffusion else None
+
+    def draw_start_noise(self, generators: Sequence[torch.Generator] | None, batch_size: int):
+        draws = self.start_noise_draws
+        return None if draws is None else draw_start_noise(generators, batch_size, *draws)
 
     @property
     def _origin(self) -> torch.Tensor:
@@ -296,13 +322,12 @@ class DiffE2EModel(nn.Module):
             **decoded,
         }
 
-    def _sample(self, scene_tokens, generators) -> dict[str, torch.Tensor]:
-        """DDIM (η = 0) from pure Gaussian noise; K samples per token decoded as one batch of B·K."""
+    def _sample(self, scene_tokens, noise: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """DDIM (η = 0) from the pure Gaussian ``noise (B, K, 8, 3)``; K samples per token decoded as one
+        batch of B·K."""
         batch_size, num_samples = len(scene_tokens), self.config.num_samples
-        shape = (self.config.num_poses, 3)
         repeated = scene_tokens.repeat_interleave(num_samples, dim=0)
         if self.decoder.diffusion:
-            noise = draw_start_noise(generators, batch_size, num_samples, shape)
             sample = noise.flatten(0, 1).to(scene_tokens)
             for t, t_prev in sampling_steps(self.schedule, self.config):
                 timesteps = torch.full((len(repeated),), t, dtype=torch.long, device=scene_tokens.device)

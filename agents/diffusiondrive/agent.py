@@ -4,14 +4,16 @@ driven (agents.md §4, §8.4)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-
-import torch
+from typing import TYPE_CHECKING
 
 from navsim_lite.agents.diffusiondrive.config import DiffusionDriveConfig
-from navsim_lite.agents.diffusiondrive.loss import diffusiondrive_loss
-from navsim_lite.agents.diffusiondrive.model import DiffusionDriveModel
 from navsim_lite.agents.perception.learned import LearnedAgent
 from navsim_lite.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import torch
+
+    from navsim_lite.agents.diffusiondrive.model import DiffusionDriveModel
 
 
 class DiffusionDriveAgent(LearnedAgent):
@@ -22,6 +24,8 @@ class DiffusionDriveAgent(LearnedAgent):
     model: DiffusionDriveModel
 
     def build_model(self) -> DiffusionDriveModel:
+        from navsim_lite.agents.diffusiondrive.model import DiffusionDriveModel
+
         return DiffusionDriveModel(self.config)
 
     def compute_loss(
@@ -30,6 +34,8 @@ class DiffusionDriveAgent(LearnedAgent):
         targets: Mapping[str, torch.Tensor],
         predictions: Mapping[str, torch.Tensor],
     ) -> dict[str, torch.Tensor]:
+        from navsim_lite.agents.diffusiondrive.loss import diffusiondrive_loss
+
         head = self.model.head
         if not bool(head.statistics_fitted):
             raise InputError(

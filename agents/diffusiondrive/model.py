@@ -301,42 +301,53 @@ class DiffusionDriveHead(nn.Module):
         training: bool,
     ) -> dict[str, torch.Tensor]:
         """Training (``training``): one forward pass from the anchors noised at t ~ U[0, limit) per sample,
-        returning every layer's modes for the loss. Otherwise DiffusionDrive's inference: anchors noised at
-        t = `anchor_noise_timestep`, then a DDIM step at each of `self.inference_timesteps`.
+        returning every layer's modes for the loss. Otherwise DiffusionDrive's inference (`infer`).
 
         Noise and timesteps come from ``generators`` (one per sample, CPU), so a sample's result does not
         depend on its batch; without them, from torch's global generator."""
-        ego_query = perception["ego_query"]
-        batch, device = ego_query.shape[0], ego_query.device
+        batch, device = perception["ego_query"].shape[0], perception["ego_query"].device
+        noise = _per_sample(generators, batch, lambda g: torch.randn(self.anchors.shape, generator=g))
+        if not training:
+            return self.infer(perception, noise)
+        noise = noise.to(device)
+        clean = self.normalise(self.anchors).expand(batch, -1, -1, -1)
+        limit = self.config.train_timestep_limit
+        timesteps = _per_sample(generators, batch, lambda g: torch.randint(0, limit, (), generator=g))
+        noisy = self.schedule.add_noise(clean, noise, timesteps).clamp(-1.0, 1.0)
+        bev_values = self.bev_values(perception)
+        layers = self.decode(self.denormalise(noisy), timesteps.to(device), perception, bev_values)
+        poses, logits = layers[-1]
+        return {
+            "cascade_trajectories": torch.stack([p for p, _ in layers], dim=1),  # (B, L, K, P, 3)
+            "cascade_score_logits": torch.stack([s for _, s in layers], dim=1),  # (B, L, K)
+            **_driven_mode(poses, logits),
+        }
+
+    def infer(self, perception: Mapping[str, torch.Tensor], noise: torch.Tensor) -> dict[str, torch.Tensor]:
+        """DiffusionDrive's inference from the anchor noise ``(B, K, P, 2)``: anchors noised at t =
+        `anchor_noise_timestep`, then a DDIM step at each of `self.inference_timesteps`; the top-scoring
+        mode is driven."""
+        batch, device = noise.shape[0], perception["ego_query"].device
         bev_values = self.bev_values(perception)
         clean = self.normalise(self.anchors).expand(batch, -1, -1, -1)
-        noise = _per_sample(generators, batch, lambda g: torch.randn(clean.shape[1:], generator=g)).to(device)
-        if training:
-            limit = self.config.train_timestep_limit
-            timesteps = _per_sample(generators, batch, lambda g: torch.randint(0, limit, (), generator=g))
-            noisy = self.schedule.add_noise(clean, noise, timesteps).clamp(-1.0, 1.0)
-            layers = self.decode(self.denormalise(noisy), timesteps.to(device), perception, bev_values)
-            poses, logits = layers[-1]
-            predictions = {
-                "cascade_trajectories": torch.stack([p for p, _ in layers], dim=1),  # (B, L, K, P, 3)
-                "cascade_score_logits": torch.stack([s for _, s in layers], dim=1),  # (B, L, K)
-            }
-        else:
-            sample = self.schedule.add_noise(clean, noise, self.config.anchor_noise_timestep)
-            for t in self.inference_timesteps:
-                timesteps = torch.full((batch,), t, dtype=torch.long, device=device)
-                poses, logits = self.decode(
-                    self.denormalise(sample.clamp(-1.0, 1.0)), timesteps, perception, bev_values
-                )[-1]
-                sample = denoising_step(self.schedule, sample, self.normalise(poses[..., :2]), t)
-            predictions = {}
-        best = logits.argmax(dim=-1)
-        predictions.update(
-            trajectory=poses[torch.arange(batch, device=device), best],
-            trajectories=poses,
-            scores=logits.sigmoid(),
-        )
-        return predictions
+        sample = self.schedule.add_noise(clean, noise.to(device), self.config.anchor_noise_timestep)
+        for t in self.inference_timesteps:
+            timesteps = torch.full((batch,), t, dtype=torch.long, device=device)
+            poses, logits = self.decode(
+                self.denormalise(sample.clamp(-1.0, 1.0)), timesteps, perception, bev_values
+            )[-1]
+            sample = denoising_step(self.schedule, sample, self.normalise(poses[..., :2]), t)
+        return _driven_mode(poses, logits)
+
+
+def _driven_mode(poses: torch.Tensor, logits: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The plan outputs of the last layer's modes ``(B, K, P, 3)``: the top-scoring one is driven."""
+    best = logits.argmax(dim=-1)
+    return {  # the keys of navsim_lite.agent.PLAN_OUTPUTS
+        "trajectory": poses[torch.arange(len(poses), device=poses.device), best],
+        "trajectories": poses,
+        "scores": logits.sigmoid(),
+    }
 
 
 def _per_sample(generators: Sequence[torch.Generator] | None, batch: int, draw) -> torch.Tensor:
@@ -369,3 +380,13 @@ class DiffusionDriveModel(nn.Module):
         without: the 2-step inference. The noise of sample i comes from ``generators[i]``."""
         perception = self.perception(features)
         return {**perception, **self.head(perception, generators, training=targets is not None)}
+
+    def plan(self, features: Mapping[str, torch.Tensor], noise: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The plan alone (what eval drives) from the start noise as drawn, ``(B, 1, K, P, 2)``
+        (`start_noise_draws`): the eval-mode `forward` with the noise given; the ONNX export's graph."""
+        return self.head.infer(self.perception(features), noise[:, 0])
+
+    @property
+    def start_noise_draws(self) -> tuple[int, tuple[int, ...]]:
+        """Per token one draw of the anchors' shape ``(K, P, 2)`` from its generator."""
+        return 1, tuple(self.head.anchors.shape)

@@ -2,11 +2,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from navsim_lite.agent import AgentConfig
+from navsim_lite.inference.shipped import ShippedModelConfig
 
 
 @dataclass
-class EgoStatusMLPConfig(AgentConfig):
+class EgoStatusMLPConfig(ShippedModelConfig):
     """NAVSIM's ``EgoStatusMLPAgent`` (hidden 512, Adam 1e-4, 50 epochs) shrunk so that its shipped
     checkpoint stays under 1 MB: hidden 256; a larger learning rate because our train split is small."""
 
@@ -14,4 +14,3 @@ class EgoStatusMLPConfig(AgentConfig):
     learning_rate: float = 1e-3
     num_poses: int = 8
     interval_s: float = 0.5
-    use_shipped_checkpoint: bool = True  # load checkpoint.pt beside this file when no --checkpoint is given

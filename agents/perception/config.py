@@ -8,8 +8,12 @@ Each field's comment gives NAVSIM TransFuser's value; where ours differs it is t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
-from navsim_lite.agent import AgentConfig
+from navsim_lite.inference.shipped import ShippedModelConfig
+
+# diffusers' timestep spacings (`navsim_lite.agents.perception.diffusion.DiffusionSchedule.inference_timesteps`)
+TimestepSpacing = Literal["trailing", "leading"]
 
 
 @dataclass
@@ -56,10 +60,10 @@ class PerceptionConfig:
 
 
 @dataclass
-class LearnedAgentConfig(AgentConfig):
-    """What every learned agent's configuration has: the shared trunk and whether to load the checkpoint
-    shipped beside the agent. The batch size is the training protocol's (`navsim_lite.training.protocol`,
-    ``--batch-size``), the same for every agent, so it is not an agent setting."""
+class LearnedAgentConfig(ShippedModelConfig):
+    """What every learned agent's configuration has: the shared trunk, and (`ShippedModelConfig`) whether
+    to load the weights shipped beside the agent and on which runtime. The batch size is the training
+    protocol's (`navsim_lite.training.protocol`, ``--batch-size``), the same for every agent, so it is not
+    an agent setting."""
 
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    use_shipped_checkpoint: bool = True  # load checkpoint.pt beside the agent's module when no --checkpoint

@@ -11,11 +11,11 @@ beta_i)``, and the step after the last one (``t_prev = -1``) has ``alpha_bar = 1
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import torch
 
-TimestepSpacing = Literal["trailing", "leading"]
+from navsim_lite.agents.perception.config import TimestepSpacing
+
 FINAL_TIMESTEP = -1  # "after the last step": alpha_bar = 1, the clean sample
 
 

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-
-import torch
+from typing import TYPE_CHECKING
 
 from navsim_lite.agents.perception.learned import LearnedAgent
 from navsim_lite.agents.transfuser.config import TransfuserConfig
-from navsim_lite.agents.transfuser.loss import transfuser_loss
-from navsim_lite.agents.transfuser.model import TransfuserModel
+
+if TYPE_CHECKING:  # pragma: no cover
+    import torch
+
+    from navsim_lite.agents.transfuser.model import TransfuserModel
 
 
 class TransfuserAgent(LearnedAgent):
@@ -18,6 +20,8 @@ class TransfuserAgent(LearnedAgent):
     config: TransfuserConfig
 
     def build_model(self) -> TransfuserModel:
+        from navsim_lite.agents.transfuser.model import TransfuserModel
+
         return TransfuserModel(self.config)
 
     def compute_loss(
@@ -26,4 +30,6 @@ class TransfuserAgent(LearnedAgent):
         targets: Mapping[str, torch.Tensor],
         predictions: Mapping[str, torch.Tensor],
     ) -> dict[str, torch.Tensor]:
+        from navsim_lite.agents.transfuser.loss import transfuser_loss
+
         return transfuser_loss(targets, predictions, self.config)

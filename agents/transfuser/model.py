@@ -35,3 +35,9 @@ class TransfuserModel(nn.Module):
         poses = self.trajectory_head(perception["ego_query"]).unflatten(-1, (NUM_POSES, 3))
         trajectory = torch.cat([poses[..., :2], poses[..., 2:].tanh() * math.pi], dim=-1)
         return {"trajectory": trajectory, **perception}
+
+    def plan(self, features: Mapping[str, torch.Tensor], noise: None = None) -> dict[str, torch.Tensor]:
+        """The plan alone (what eval drives; the ONNX export's graph); deterministic, so no noise."""
+        return {"trajectory": self(features)["trajectory"]}
+
+    start_noise_draws = None

@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "navsim_lite.cli.cache",  # cache build, filter
     "navsim_lite.cli.features",  # features build
     "navsim_lite.cli.evaluate",  # eval, train, agents
+    "navsim_lite.cli.export",  # export
     "navsim_lite.cli.report",  # report table
 )
 DEBUG_FLAG = "--debug"

@@ -389,6 +389,19 @@ def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
     return digest.hexdigest()
 
 
+def _weights_in_use(agent: Agent) -> dict[str, Any]:
+    """For an agent with shipped weights: the runtime and the file it ran (the shipped model.onnx, or a
+    torch checkpoint) with its sha256; nothing for other agents."""
+    weights = getattr(agent, "weights", None)
+    if weights is None:
+        return {}
+    return {
+        "runtime": agent.runtime_in_use,
+        "weights": str(weights),
+        "weights_sha256": _checkpoint_sha256(weights),
+    }
+
+
 def _part_path(out_dir: Path, index: int) -> Path:
     return out_dir / results.PARTS_DIR / f"chunk-{index:06d}.json"
 
@@ -568,6 +581,7 @@ def evaluate(
         "agent_config": config_to_dict(agent_config),
         "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
         "checkpoint_sha256": manifest["checkpoint_sha256"],
+        **_weights_in_use(local_worker.agent),
     }
     results.atomic_write_json(out / results.SUMMARY_FILE, summary)
     return summary

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import corners_of_boxes
 from navsim_lite.geometry.polylines import Path
 from navsim_lite.planning.idm import Corridor
@@ -71,7 +72,10 @@ class _Problem:
     """The parametrised casadi problem, built once per process."""
 
     def __init__(self, vehicle: VehicleParameters, weights: MPCWeights, solver: str = "ipopt"):
-        import casadi as ca
+        try:
+            import casadi as ca
+        except ModuleNotFoundError:  # 277 MB with Ipopt, so an extra: only this planner needs it
+            raise InputError("pdm_closed_mpc needs casadi (pip install 'navsim-lite[mpc]')") from None
 
         n = HORIZON
         opti = ca.Opti()

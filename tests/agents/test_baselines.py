@@ -116,9 +116,11 @@ def test_training_is_seeded(trained, tmp_path):
 
 
 def test_shipped_checkpoint_is_small_and_drives_forward():
-    from navsim_lite.agents.ego_status_mlp.agent import SHIPPED_CHECKPOINT
+    from navsim_lite.agents.ego_status_mlp.agent import EgoStatusMLPAgent
 
-    assert SHIPPED_CHECKPOINT.is_file() and SHIPPED_CHECKPOINT.stat().st_size < 1_000_000
+    shipped = EgoStatusMLPAgent.shipped_checkpoint()
+
+    assert shipped.is_file() and shipped.stat().st_size < 1_000_000
     agent = AgentSpec("ego_status_mlp").build()  # loads the shipped weights by default
     log = mapless_log("cruise", 10.0)
     (plan,) = agent.compute_trajectory([log.agent_input(log.tokens()[0])])

@@ -9,29 +9,14 @@ import torch
 
 from navsim_lite.agent import Trajectory
 from navsim_lite.registry import resolve_agent_class
-from navsim_lite.sensors import register_log
-from tests.fixtures.roads import car, log_on_map, walkway_road_map
 
 torch.set_num_threads(1)
 
 SHIPPED = ("transfuser", "diffusiondrive", "diffe2e")
 
 
-@pytest.fixture(scope="module")
-def road_log():
-    log = log_on_map(
-        walkway_road_map(),
-        ego_start=(0.0, -1.75, 0.0),
-        ego_speed=8.0,
-        objects=[car("lead", 25.0, -1.75)],
-        name="shipped-0001",
-    )
-    register_log(log)
-    return log
-
-
 @pytest.mark.parametrize("name", SHIPPED)
-def test_the_shipped_checkpoint_is_weights_only_and_plans(name, road_log):
+def test_the_shipped_checkpoint_is_weights_only_and_plans(name, shipped_road_log):
     cls = resolve_agent_class(name)
     path = cls.shipped_checkpoint()
     assert path.is_file(), f"{name}: no checkpoint shipped at {path}"
@@ -39,12 +24,12 @@ def test_the_shipped_checkpoint_is_weights_only_and_plans(name, road_log):
     payload = torch.load(path, map_location="cpu", weights_only=True)
     assert payload["agent"] == name and payload["state_dict"]
 
-    agent = cls()
-    agent.initialize()  # the shipped weights, as `navsim-lite eval --agent NAME` loads them
+    agent = cls(cls.config_class(runtime="torch"))
+    agent.initialize()  # the shipped weights on torch (eval runs their ONNX export: tests/inference)
     for key, value in payload["state_dict"].items():
         assert torch.equal(agent.model.state_dict()[key], value), key
-    tokens = road_log.tokens()[:2]
-    plans = agent.compute_trajectory([road_log.agent_input(t) for t in tokens], seeds=[3, 4])
+    tokens = shipped_road_log.tokens()[:2]
+    plans = agent.compute_trajectory([shipped_road_log.agent_input(t) for t in tokens], seeds=[3, 4])
     assert all(isinstance(p, Trajectory) and p.poses.shape == (8, 3) for p in plans)
     # a trained planner drives forward along the road at a speed of the order of the ego's 8 m/s
     final_x = np.array([p.poses[-1, 0] for p in plans])
