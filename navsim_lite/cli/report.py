@@ -83,7 +83,9 @@ def perception_command(
     from navsim_lite.training.dataset import load_split
     from navsim_lite.training.validation import perception_counts
 
-    learner = AgentSpec(agent, parse_overrides(overrides or []), checkpoint).build()
+    # the heads are read from the torch network (the ONNX export has the plan only)
+    pairs = (*parse_overrides(overrides or []), ("runtime", "torch"))
+    learner = AgentSpec(agent, pairs, checkpoint).build()
     perception = getattr(learner.model, "perception", None)
     if not isinstance(perception, Perception):
         raise InputError(

@@ -48,8 +48,8 @@ class ShippedModelAgent(Agent):
 
     def __init__(self, config: ShippedModelConfig | None = None):
         self._model: nn.Module | None = None
-        super().__init__(config)
         self.onnx: OnnxPlanner | None = None
+        super().__init__(config)
         self.weights: Path | None = None  # the file `initialize` loaded (model.onnx or a torch checkpoint)
         if self.config.runtime not in RUNTIMES:
             raise InputError(f"--set runtime={self.config.runtime}: expected one of {', '.join(RUNTIMES)}")
@@ -59,7 +59,13 @@ class ShippedModelAgent(Agent):
 
     @property
     def model(self) -> nn.Module:
-        """The torch network, built on first use (so that running the shipped ONNX model imports no torch)."""
+        """The torch network, built on first use (so that running the shipped ONNX model imports no torch).
+        Refused once `initialize` chose the ONNX export: the network would hold no trained weights."""
+        if self.onnx is not None:
+            raise InputError(
+                f"agent {self.name!r} runs its ONNX export ({self.onnx.path}); its torch network was not "
+                "loaded (--set runtime=torch loads it)"
+            )
         if self._model is None:
             try:
                 self._model = self.build_model()

@@ -99,7 +99,7 @@ def test_ego_status_mlp_rejects_mismatched_or_missing_weights(trained, tmp_path)
 def test_a_checkpoint_of_another_agent_is_refused_naming_both(tmp_path):
     torch = pytest.importorskip("torch")
     torch.set_num_threads(1)
-    payload = AgentSpec("ego_status_mlp").build().checkpoint_payload()
+    payload = AgentSpec("ego_status_mlp", (("runtime", "torch"),)).build().checkpoint_payload()
     path = tmp_path / "other.pt"
     torch.save({**payload, "agent": "transfuser"}, path)  # weights of the same layout, another agent's
     with pytest.raises(InputError) as refused:

@@ -37,6 +37,8 @@ def test_the_shipped_onnx_model_plans_as_the_torch_network_does(name, shipped_ro
     exported.initialize()
     network.initialize()
     assert exported.onnx is not None and network.onnx is None
+    with pytest.raises(InputError, match="runtime=torch loads it"):
+        getattr(exported, "model")  # noqa: B009 (the torch network holds no trained weights on this path)
     seeds = [3, 4, 5]
     for a, b in zip(
         plan(exported, shipped_road_log, seeds), plan(network, shipped_road_log, seeds), strict=True
