@@ -20,19 +20,27 @@ echo "### diffe2e inference ablations (test)"; echo
 navsim-lite report table "$R/diffe2e-s0-test" results/ablation/diffe2e-s0-*; echo
 echo "### diffusiondrive inference ablations (test, seed 0)"; echo
 navsim-lite report table "$R/diffusiondrive-s0-test" results/ablation/diffusiondrive-s0-*; echo
-echo "### diffe2e training ablations, one seed (test)"; echo
-navsim-lite report table "$R/diffe2e-s0-test" "$R"/diffe2e-s0-*-test
-echo
-# one paired row per ablation against its agent's seed-0 run (header once)
-header=yes
-for ablation in "$R"/diffe2e-s0-*-test; do
-  name=$(basename "$ablation"); base="${name%%-s0-*}"
-  rows=$(navsim-lite report table "$R/$base-s0-test" "$ablation" \
-    --paired "$base ($name)" "$base ($base-s0-test)" | sed -n '/^| comparison/,/^$/p' | sed '/^$/d')
-  if [ $header = yes ]; then echo "$rows"; header=no; else echo "$rows" | tail -n +3; fi
-done
-echo
-echo "### training length (test)"; echo
-navsim-lite report table "$R/transfuser-s0-test" "$R"/transfuser-s0-e10-test 2>/dev/null || true
-navsim-lite report table "$R/transfuser-s0-e10-test" "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp \
-  | sed -n '/^| comparison/,/^Per-token/p'
+# training ablations of one seed: the table, then one paired row per ablation against the agent's seed-0
+# run (header once)
+training_ablations() {
+  base=$1
+  echo "### $base training ablations, one seed (test)"; echo
+  ablations=$(ls -d "$R/$base"-s0-*-test | grep -v -- '-e10-test$')
+  navsim-lite report table "$R/$base-s0-test" $ablations
+  echo
+  header=yes
+  for ablation in $ablations; do
+    name=$(basename "$ablation")
+    rows=$(navsim-lite report table "$R/$base-s0-test" "$ablation" \
+      --paired "$base ($name)" "$base ($base-s0-test)" | sed -n '/^| comparison/,/^$/p' | sed '/^$/d')
+    if [ $header = yes ]; then echo "$rows"; header=no; else echo "$rows" | tail -n +3; fi
+  done
+  echo
+}
+training_ablations diffe2e
+training_ablations diffusiondrive
+echo "### diffe2e without the GRU read-out, three seeds (test)"; echo
+navsim-lite report table "$R"/diffe2e-s[0-9]-nogru-test --seeds-group-by agent; echo
+echo "### training length: 10 epochs (test)"; echo
+navsim-lite report table "$R"/*-s[0-9]-e10-test --seeds-group-by agent
+paired "$R"/transfuser-s[0-9]-e10-test "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp

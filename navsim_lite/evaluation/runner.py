@@ -25,6 +25,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+import navsim_lite
 from navsim_lite.agent import Agent, Trajectory, token_seed
 from navsim_lite.errors import InputError, Interrupted
 from navsim_lite.evaluation import plan_metrics, pool, results
@@ -389,6 +390,16 @@ def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
     return digest.hexdigest()
 
 
+def _split_fingerprint(source: SceneSource, tokens: Sequence[str]) -> str | None:
+    """The digest of the scored tokens and of their log files' bytes (as train.json's); None for a source
+    without files (in-memory logs)."""
+    if not hasattr(source, "log_path"):
+        return None
+    from navsim_lite.training.provenance import split_fingerprint
+
+    return split_fingerprint(source, tokens)
+
+
 def _weights_in_use(agent: Agent) -> dict[str, Any]:
     """For an agent with shipped weights: the runtime and the file it ran (the shipped model.onnx, or a
     torch checkpoint) with its sha256; nothing for other agents."""
@@ -582,6 +593,8 @@ def evaluate(
         "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
         "checkpoint_sha256": manifest["checkpoint_sha256"],
         **_weights_in_use(local_worker.agent),
+        "split_fingerprint": _split_fingerprint(config.source, tokens),
+        "package_version": navsim_lite.__version__,
     }
     results.atomic_write_json(out / results.SUMMARY_FILE, summary)
     return summary

@@ -36,6 +36,16 @@ def test_human_run_folder(human_run):
         assert summary["metrics"][name] == pytest.approx(sum(r[name] for r in valid) / len(valid))
     assert summary["scorer"]["profile"] == "navsim-v1.1" and summary["scorer"]["version"]
     assert summary["agent"] == "human" and summary["split"] == "test"
+    # which scenes, exactly: the tokens and their logs' bytes (train.json's digest), and which release
+    from navsim_lite import __version__
+    from navsim_lite.evaluation.sources import SceneDirSource
+    from navsim_lite.training.provenance import split_fingerprint
+
+    tokens = [r["token"] for r in rows]
+    assert summary["split_fingerprint"] == split_fingerprint(
+        SceneDirSource(summary["scenes"], "test"), tokens
+    )
+    assert summary["package_version"] == __version__
     # every score below 1 comes with the scorer's explanation
     assert all(r["explanation"] for r in valid if r["score"] < 1.0)
     assert any(r["explanation"] and "ego_progress" in r["explanation"] for r in valid)
