@@ -41,6 +41,13 @@ training_ablations diffe2e
 training_ablations diffusiondrive
 echo "### diffe2e without the GRU read-out, three seeds (test)"; echo
 navsim-lite report table "$R"/diffe2e-s[0-9]-nogru-test --seeds-group-by agent; echo
+header=yes
+for seed in 0 1 2; do
+  rows=$(navsim-lite report table "$R/diffe2e-s$seed-test" "$R/diffe2e-s$seed-nogru-test" \
+    --paired "diffe2e (diffe2e-s$seed-nogru-test)" "diffe2e (diffe2e-s$seed-test)" | sed -n '/^| comparison/,/^$/p' | sed '/^$/d')
+  if [ $header = yes ]; then echo "$rows"; header=no; else echo "$rows" | tail -n +3; fi
+done
+echo
 echo "### training length: 10 epochs (test)"; echo
 navsim-lite report table "$R"/*-s[0-9]-e10-test --seeds-group-by agent
 paired "$R"/transfuser-s[0-9]-e10-test "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
