@@ -8,6 +8,7 @@ same rows always give byte-identical files.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -57,6 +58,15 @@ SUMMARY_FILE = "summary.json"
 PLANS_FILE = "plans.npz"  # the driven plan of every token the agent planned (for reports and recordings)
 MANIFEST_FILE = "run.json"
 PARTS_DIR = "parts"
+
+
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file's bytes (weights, exported models): what identifies them whatever their path."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -381,13 +381,7 @@ def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
     are training-seed replicas for `navsim-lite report table --seeds-group-by agent`."""
     if checkpoint is None or not Path(checkpoint).is_file():
         return None
-    import hashlib
-
-    digest = hashlib.sha256()
-    with Path(checkpoint).open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+    return results.file_sha256(checkpoint)
 
 
 def _split_fingerprint(source: SceneSource, tokens: Sequence[str]) -> str | None:

@@ -10,7 +10,6 @@ torch for any other (`ShippedModelAgent.initialize`). Needs the learning extra (
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import time
@@ -23,9 +22,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from navsim_lite.agent import PLAN_OUTPUTS, collate, torch_generator
+from navsim_lite.agent import PLAN_OUTPUTS, collate, collate_arrays, torch_generator
 from navsim_lite.errors import InputError
-from navsim_lite.evaluation.results import atomic_write_bytes
+from navsim_lite.evaluation.results import atomic_write_bytes, file_sha256
 from navsim_lite.inference import onnx_runtime
 from navsim_lite.inference.noise import token_start_noise
 from navsim_lite.inference.shipped import ShippedModelAgent
@@ -60,10 +59,6 @@ class _PlanGraph(nn.Module):
         noise = inputs[len(self.feature_names)] if len(inputs) > len(self.feature_names) else None
         planned = self.agent.plan(features, noise)
         return tuple(planned[name] for name in self.outputs)
-
-
-def file_sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def export_agent(
@@ -137,11 +132,11 @@ def export_agent(
 def _max_deviation(agent: ShippedModelAgent, planner, samples, seeds) -> float:
     with torch.no_grad():
         reference = agent.forward(collate(samples), generators=[torch_generator(s) for s in seeds])
-    exported = planner.predictions({k: np.stack([s[k] for s in samples]) for k in samples[0]}, seeds)
+    exported = planner.predictions(collate_arrays(samples), seeds)
     return max(
         float(np.abs(exported[name] - reference[name].double().numpy()).max())
         for name in planner.output_names
     )
 
 
-__all__ = ["PLAN_TOLERANCE", "ExportReport", "export_agent", "file_sha256"]
+__all__ = ["PLAN_TOLERANCE", "ExportReport", "export_agent"]

@@ -67,9 +67,7 @@ class OnnxPlanner:
         self.config = json.loads(self.metadata[CONFIG_KEY])
         draws = json.loads(self.metadata[NOISE_DRAWS_KEY])
         self.noise_draws = None if draws is None else (int(draws[0]), tuple(int(n) for n in draws[1]))
-        inputs = {item.name: item for item in self.session.get_inputs()}
-        inputs.pop(NOISE_INPUT, None)
-        self.feature_names = list(inputs)
+        self.feature_names = [item.name for item in self.session.get_inputs() if item.name != NOISE_INPUT]
         self.output_names = [item.name for item in self.session.get_outputs()]
 
     def predictions(self, features: Mapping[str, np.ndarray], seeds: Sequence[int]) -> dict[str, np.ndarray]:
@@ -81,7 +79,8 @@ class OnnxPlanner:
         rows = []
         for index in range(len(seeds)):
             feeds = {
-                name: features[name][index : index + 1].astype(np.float32) for name in self.feature_names
+                name: np.asarray(features[name][index : index + 1], dtype=np.float32)
+                for name in self.feature_names
             }
             if noise is not None:
                 feeds[NOISE_INPUT] = noise[index : index + 1]

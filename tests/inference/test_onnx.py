@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from navsim_lite.errors import InputError
+from navsim_lite.evaluation.results import file_sha256
 from navsim_lite.inference.onnx_runtime import CHECKPOINT_KEY, OnnxPlanner
 from navsim_lite.registry import resolve_agent_class
 from tests.inference.shipped_inputs import SHIPPED, plan
@@ -25,8 +26,6 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_the_shipped_onnx_model_plans_as_the_torch_network_does(name, shipped_road_log):
-    from navsim_lite.inference.export import file_sha256
-
     cls = resolve_agent_class(name)
     path = cls.shipped_onnx()
     assert path.is_file() and path.stat().st_size <= 10 * 2**20, path
@@ -125,7 +124,7 @@ def test_every_shipped_agent_plans_without_torch(shipped_road_log):
 @pytest.mark.slow
 def test_export_writes_a_checked_graph_with_its_metadata(tmp_path, shipped_road_log):
     """A tiny DiffE2E with two samples per token (noise, modes and scores all go through the graph)."""
-    from navsim_lite.inference.export import export_agent, file_sha256
+    from navsim_lite.inference.export import export_agent
     from tests.learned.test_diffe2e import tiny_config
 
     cls = resolve_agent_class("diffe2e")
