@@ -13,13 +13,23 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import SHARED_DIR
 from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory
 from tests.fixtures.roads import mapless_logs
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONSOLE_SCRIPT = Path(sys.executable).with_name("navsim-lite")
-PARITY_CASES = REPO_ROOT.parent / "shared" / "parity" / "cases"
 ENV = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
+
+
+def _parity_cases() -> Path:
+    """../shared/parity/cases; a test that copies a case skips where it is absent, as `shared_dir` does."""
+    cases = SHARED_DIR / "parity" / "cases"
+    if not cases.is_dir():
+        pytest.skip(
+            f"parity cases not found at {cases} (set NAVSIM_LITE_SHARED to the location of ../shared)"
+        )
+    return cases
 
 
 def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
@@ -52,7 +62,7 @@ def _index(root: Path, text: str, log: Path | None = None) -> Path:
 
 
 def _case(path: Path, change) -> Path:
-    case = json.loads((PARITY_CASES / "c01_rear_end_slow_lead.json").read_text())
+    case = json.loads((_parity_cases() / "c01_rear_end_slow_lead.json").read_text())
     change(case)
     path.write_text(json.dumps(case))
     return path
@@ -226,7 +236,7 @@ def test_hostile_inputs_give_one_line_and_a_non_zero_exit(tmp_path, scene_dir):
 
 def test_score_cases_check_prints_a_verdict_per_tolerance_and_exits_1_on_a_mismatch(tmp_path):
     for name in ("c01_rear_end_slow_lead.json", "c01_rear_end_slow_lead.out.json"):
-        shutil.copy(PARITY_CASES / name, tmp_path / name)
+        shutil.copy(_parity_cases() / name, tmp_path / name)
     passed = _cli("score-cases", tmp_path, "--check", "--out", tmp_path / "out.jsonl")
     assert passed.returncode == 0, passed.stderr
     assert passed.stderr.count("pass  ") == 4 and "FAIL" not in passed.stderr
