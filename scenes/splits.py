@@ -157,3 +157,47 @@ def generate_split(
     scene_set.write_index()
     scene_set.close()
     return results
+
+
+def generate_split_with_progress(
+    split: str,
+    out: str | os.PathLike,
+    num_logs: int | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    sensors: bool = False,
+    console=None,
+) -> tuple[list[LogResult], float]:
+    """`generate_split` behind a progress bar (one step per log) on ``console`` (rich's default: stdout);
+    returns the results and the seconds it took."""
+    import time
+
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    total = split_spec(split).default_logs if num_logs is None else num_logs
+    start = time.perf_counter()
+    with Progress(
+        TextColumn("{task.description}", markup=False),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+    ) as progress:
+        task = progress.add_task(f"generating {split}", total=total)
+
+        def done(result: LogResult) -> None:
+            state = "failed" if result.error else ("generated" if result.generated else "kept")
+            progress.update(task, advance=1, description=f"{state} {result.name}")
+
+        results = generate_split(
+            split, out, num_logs=num_logs, seed=seed, workers=workers, on_log_done=done, sensors=sensors
+        )
+    return results, time.perf_counter() - start

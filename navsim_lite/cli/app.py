@@ -13,6 +13,11 @@ app = typer.Typer(
     # click's plain help: typer's rich panels label every flag (--resume, --help) with a type "<bool>"
     rich_markup_mode=None,
 )
+# --scenes left out: what the commands that read a split use
+BUILT_IN_SCENES = (
+    "default: the built-in scenes of --split: the canonical train, val and test splits (generated into the "
+    "user cache on first use), or mini (the bundled 4 logs)"
+)
 scenes_app = typer.Typer(help="Generate, import, inspect and render scene logs.", no_args_is_help=True)
 cache_app = typer.Typer(help="Build and inspect the metric cache.", no_args_is_help=True)
 app.add_typer(scenes_app, name="scenes")

@@ -6,17 +6,17 @@ from pathlib import Path
 
 import typer
 
-from navsim_lite.cli.app import cache_app, scenes_app
+from navsim_lite.cli.app import BUILT_IN_SCENES, cache_app, scenes_app
 
 UNFILTERED_SUFFIX = "_unfiltered"
 
 
-def _scene_dir(scenes: Path | None) -> Path:
+def _scene_dir(scenes: Path | None, split: str) -> Path:
     if scenes is not None:
         return scenes
-    from navsim_lite.scenes.default import default_scene_dir
+    from navsim_lite.evaluation.sources import built_in_scene_dir
 
-    return Path(default_scene_dir())
+    return built_in_scene_dir(split)
 
 
 def _default_cache_dir() -> Path:
@@ -37,7 +37,7 @@ def _progress():
 @cache_app.command("build")
 def build(
     split: str = typer.Option("test", help="Split of the scene set whose tokens to cache."),
-    scenes: Path | None = typer.Option(None, help="Scene set directory (default: the bundled scenes)."),
+    scenes: Path | None = typer.Option(None, help=f"Scene set directory ({BUILT_IN_SCENES})."),
     out: Path | None = typer.Option(None, help="Cache directory (default: $NAVSIM_LITE_CACHE/metric_cache)."),
     workers: int = typer.Option(1, min=1, help="Processes; work is split by log."),
     profile: str = typer.Option("navsim-v1.1", help="Scorer profile: navsim-v1.1 or corrected."),
@@ -48,7 +48,7 @@ def build(
     from navsim_lite.errors import InputError
     from navsim_lite.io import SceneSet
 
-    scene_dir = _scene_dir(scenes)
+    scene_dir = _scene_dir(scenes, split)
     scene_set = SceneSet(scene_dir)
     if split not in scene_set.splits():
         raise InputError(
@@ -77,7 +77,7 @@ def build(
 
 @scenes_app.command("filter")
 def filter_split(
-    scenes: Path | None = typer.Option(None, help="Scene set directory (default: the bundled scenes)."),
+    scenes: Path | None = typer.Option(None, help=f"Scene set directory ({BUILT_IN_SCENES})."),
     split: str = typer.Option("test", help="Split to filter."),
     out_split: str | None = typer.Option(None, help="Name of the filtered split (default: SPLIT itself)."),
     cache: Path | None = typer.Option(
@@ -102,7 +102,7 @@ def filter_split(
     from navsim_lite.io import SceneSet
     from navsim_lite.scenes.filters import filter_verdicts
 
-    scene_dir = _scene_dir(scenes)
+    scene_dir = _scene_dir(scenes, split)
     scene_set = SceneSet(scene_dir)
     source_split = split + UNFILTERED_SUFFIX if split + UNFILTERED_SUFFIX in scene_set.splits() else split
     if source_split not in scene_set.splits():

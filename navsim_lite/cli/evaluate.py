@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from navsim_lite.cli.app import app
+from navsim_lite.cli.app import BUILT_IN_SCENES, app
 
 
 def _agent_spec(
@@ -32,18 +32,28 @@ def agents_command() -> None:
     typer.echo(describe_agents())
 
 
+# below this many tokens a worker pool costs more (spawning, loading the agent) than it saves
+AUTO_WORKERS_TOKENS = 256
+
+
 @app.command("eval")
 def eval_command(
     agent: str = typer.Option(None, "--agent", help="agent name, or package.module:ClassName; omit to list"),
     split: str = typer.Option(
         None,
         "--split",
-        help="split of the folder's index (default: test; the bundled scenes: mini); refused where the "
-        "folder has no such split",
+        help="split of the folder's index (default: test, the canonical test split without --scenes; "
+        "mini: a quick look at the bundled 4 logs); refused where the folder has no such split",
     ),
-    scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
+    scenes: Path = typer.Option(None, "--scenes", help=f"folder of .mcap logs ({BUILT_IN_SCENES})"),
     out: Path = typer.Option(None, "--out", help="run folder (default: runs/eval-AGENT-TIME)"),
-    workers: int = typer.Option(1, "--workers", min=1, help="parallel workers"),
+    workers: int = typer.Option(
+        None,
+        "--workers",
+        min=1,
+        help=f"parallel workers (default: one per CPU from {AUTO_WORKERS_TOKENS} tokens on, else 1; the "
+        "scores do not depend on it)",
+    ),
     backend: str = typer.Option("local", "--backend", help="local (processes) or ray"),
     resume: bool = typer.Option(False, "--resume", help="continue an interrupted run in --out"),
     seed: int = typer.Option(0, "--seed", help="run seed; each token's seed is derived from it"),
@@ -94,6 +104,11 @@ def eval_command(
     scoring_profile(profile)  # and an unknown profile
     source = SceneDirSource(scenes, split)
     source.resolved_split()  # a split the folder does not have fails before any work
+    if workers is None:
+        from navsim_lite.evaluation.pool import usable_cpus
+
+        scored = len(source.tokens()) if limit is None else min(limit, len(source.tokens()))
+        workers = usable_cpus() if scored >= AUTO_WORKERS_TOKENS else 1
     out_dir = out if out is not None else _default_out("eval", agent)
     config = EvaluationConfig(
         agent=spec,
@@ -119,6 +134,17 @@ def eval_command(
         raise InputError(f"every token failed; the reasons are in {out_dir / 'scores.csv'}'s error column")
 
 
+def _canonical_label(summary: dict) -> str:
+    """`` (canonical)`` for the canonical split; `` (custom: ...)`` for a split named like one that is not."""
+    from navsim_lite.scenes.canonical import CANONICAL_SPLITS
+
+    if summary.get("split_canonical"):
+        return " (canonical)"
+    if summary.get("split") in CANONICAL_SPLITS:
+        return f" (custom: not the canonical {summary['split']} split, fingerprint {summary.get('split_fingerprint')})"
+    return ""
+
+
 def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str:
     """What eval prints at the end: the score and its sub-scores, which tokens and how many, the files."""
     from navsim_lite.evaluation import results
@@ -133,8 +159,9 @@ def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str
     failed = f", {summary['num_failed']} failed" if summary["num_failed"] else ""
     return "\n".join(
         [
-            f"{summary['agent']}: {score_name.upper()} {number(score)} on {token_selection} of "
-            f"{summary['scenes']}: {valid} of {summary['num_scenes']} tokens scored{failed}",
+            f"{summary['agent']}: {score_name.upper()} {number(score)} on {token_selection}"
+            f"{_canonical_label(summary)} of {summary['scenes']}: {valid} of {summary['num_scenes']} "
+            f"tokens scored{failed}",
             "  "
             + "  ".join(f"{results.SHORT_NAMES[name]} {number(value)}" for name, value in metrics.items()),
             f"  {results.SCORES_FILE:<13}{out_dir / results.SCORES_FILE}",
@@ -160,7 +187,7 @@ def train_command(
     resume: bool = typer.Option(
         False, "--resume", help="continue the interrupted run in --out from its last.pt"
     ),
-    scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
+    scenes: Path = typer.Option(None, "--scenes", help=f"folder of .mcap logs ({BUILT_IN_SCENES})"),
     feature_cache: Path = typer.Option(
         None, "--feature-cache", help="feature/target cache folder (default: the feature cache's own)"
     ),
@@ -239,7 +266,10 @@ def _val_source(scenes: Path | None, train_source, val_split: str | None):
         source.resolved_split()  # a folder without that split fails here
         return source
     from navsim_lite.io import SceneSet
+    from navsim_lite.scenes.canonical import CANONICAL_SPLITS
 
+    if scenes is None and train_source.split in CANONICAL_SPLITS:
+        return SceneDirSource(None, "val")  # the canonical val split beside the canonical train split
     return SceneDirSource(scenes, "val") if "val" in SceneSet(train_source.scene_dir).splits() else None
 
 
@@ -305,7 +335,7 @@ def _run_scene_source(run, scenes: Path | None):
     if scenes is not None:
         return SceneDirSource(scenes)
     if run.summary.get("default_scenes"):
-        return SceneDirSource(None)
+        return SceneDirSource(None, run.summary.get("split"))
     recorded = run.summary.get("scenes")
     if not recorded or not Path(recorded).is_dir():
         raise InputError(f"{run.path}: its scene folder {recorded!r} is not available; pass --scenes DIR")

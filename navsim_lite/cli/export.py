@@ -20,7 +20,7 @@ def export_command(
     ),
     overrides: list[str] = typer.Option(None, "--set", help="agent config override key=value (repeatable)"),
     scenes: Path = typer.Option(
-        None, "--scenes", help="scenes of the check tokens (default: the bundled ones)"
+        None, "--scenes", help="scenes of the check tokens (default: the bundled mini scenes)"
     ),
     split: str = typer.Option(None, "--split", help="split of --scenes to take the check tokens from"),
     tokens: int = typer.Option(8, "--tokens", min=1, help="tokens on which ONNX and torch plans must agree"),
@@ -47,7 +47,8 @@ def export_command(
         raise InputError(f"export needs {error.name} (pip install 'navsim-lite[learning]')") from None
     weights = checkpoint if checkpoint is not None else built.shipped_checkpoint()
     built.initialize(weights)
-    source = SceneDirSource(scenes, split)
+    # without --scenes, the bundled mini logs: 8 tokens need no generation of the canonical split
+    source = SceneDirSource(scenes, split if scenes is not None or split is not None else "mini")
     chosen = source.tokens()[:tokens]
     inputs = [source.scene(token).agent_input(built.sensors) for token in chosen]
     seeds = [token_seed(EVAL_SEED, token) for token in chosen]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from navsim_lite.cli.app import app
+from navsim_lite.cli.app import BUILT_IN_SCENES, app
 
 features_app = typer.Typer(help="Build the feature cache of the learned agents.", no_args_is_help=True)
 app.add_typer(features_app, name="features")
@@ -15,7 +15,7 @@ app.add_typer(features_app, name="features")
 @features_app.command("build")
 def build(
     split: str = typer.Option(..., "--split", help="split of the scene folder whose tokens to build"),
-    scenes: Path = typer.Option(None, "--scenes", help="scene folder (default: the bundled scenes)"),
+    scenes: Path = typer.Option(None, "--scenes", help=f"scene folder ({BUILT_IN_SCENES})"),
     workers: int = typer.Option(1, "--workers", min=1, help="processes; work is split by log"),
     cache: Path = typer.Option(
         None, "--cache", help="feature cache folder (default: $NAVSIM_LITE_CACHE/features)"

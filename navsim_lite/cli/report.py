@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from navsim_lite.cli.app import app
+from navsim_lite.cli.app import BUILT_IN_SCENES, app
 
 report_app = typer.Typer(help="Tables of run folders with confidence intervals.", no_args_is_help=True)
 app.add_typer(report_app, name="report")
@@ -60,7 +60,7 @@ def table_command(
 def perception_command(
     agent: str = typer.Option(..., "--agent", help="a learned agent on the shared perception trunk"),
     split: str = typer.Option("test", "--split"),
-    scenes: Path = typer.Option(None, "--scenes", help="folder of .mcap logs (default: the bundled scenes)"),
+    scenes: Path = typer.Option(None, "--scenes", help=f"folder of .mcap logs ({BUILT_IN_SCENES})"),
     checkpoint: Path = typer.Option(None, "--checkpoint", help="weights (default: the shipped checkpoint)"),
     feature_cache: Path = typer.Option(
         None, "--feature-cache", help="feature/target cache folder (default: the feature cache's own)"

@@ -27,40 +27,14 @@ def generate_command(
     sensors: bool = typer.Option(False, "--sensors", help="render camera and LiDAR frames into the logs"),
 ) -> None:
     """Generate synthetic town logs (SUMO traffic, human ego) and the split's token index."""
-    import time
-
     from rich.console import Console
     from rich.markup import escape
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
+
+    from navsim_lite.scenes.splits import generate_split_with_progress
+
+    results, seconds = generate_split_with_progress(
+        split, out, num_logs=logs, seed=seed, workers=workers, sensors=sensors
     )
-
-    from navsim_lite.scenes.splits import generate_split, split_spec
-
-    total = split_spec(split).default_logs if logs is None else logs
-    start = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-    ) as progress:
-        task = progress.add_task(f"generating {split}", total=total)
-
-        def done(result) -> None:
-            state = "failed" if result.error else ("generated" if result.generated else "kept")
-            progress.update(task, advance=1, description=f"{state} {result.name}")
-
-        results = generate_split(
-            split, out, num_logs=logs, seed=seed, workers=workers, on_log_done=done, sensors=sensors
-        )
-    seconds = time.perf_counter() - start
     console = Console()
     for result in results:
         if result.error:
@@ -155,3 +129,23 @@ def plot_command(
     with SceneSet(_scene_dir(scenes)) as scene_set:
         scene = scene_set.scene(token)
     print(plot_scene(scene, out, radius_m=radius))
+
+
+@scenes_app.command("freeze")
+def freeze_command(
+    scenes: Path = typer.Option(..., "--scenes", help="scene set the published results were made on"),
+    split: str = typer.Option(..., "--split", help="train, val or test"),
+    out: Path | None = typer.Option(
+        None, "--out", help="manifest to write (default: the package's scenes/canonical/SPLIT.json)"
+    ),
+) -> None:
+    """Release time: freeze a split of a scene set into the canonical split's manifest (log digests,
+    tokens, fingerprint) that first uses check their generated logs against."""
+    from navsim_lite.scenes.canonical import freeze_manifest, write_manifest
+
+    manifest = freeze_manifest(scenes, split)
+    path = write_manifest(manifest, out)
+    count = len(manifest.tokens) if manifest.tokens is not None else "every"
+    typer.echo(
+        f"{split}: {len(manifest.logs)} logs, {count} tokens, fingerprint {manifest.fingerprint} -> {path}"
+    )

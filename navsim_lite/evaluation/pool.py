@@ -186,3 +186,10 @@ class WorkerPool:
             worker.process.join(max(0.0, deadline - time.monotonic()))
             self._discard(worker)
         self.workers = []
+
+
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1

@@ -384,14 +384,18 @@ def _checkpoint_sha256(checkpoint: Path | None) -> str | None:
     return results.file_sha256(checkpoint)
 
 
-def _split_fingerprint(source: SceneSource, tokens: Sequence[str]) -> str | None:
-    """The digest of the scored tokens and of their log files' bytes (as train.json's); None for a source
-    without files (in-memory logs)."""
+def _split_identity(source: SceneSource, tokens: Sequence[str]) -> dict[str, Any]:
+    """``split_fingerprint``: the digest of the scored tokens and of their logs' content (as train.json's;
+    None for a source without files, such as in-memory logs); ``split_canonical``: whether they are the
+    canonical split the run names (`navsim_lite.scenes.canonical`), whichever folder they were read from."""
     if not hasattr(source, "log_path"):
-        return None
-    from navsim_lite.training.provenance import split_fingerprint
+        return {"split_fingerprint": None, "split_canonical": False}
+    from navsim_lite.io.fingerprint import split_fingerprint
+    from navsim_lite.scenes.canonical import is_canonical
 
-    return split_fingerprint(source, tokens)
+    fingerprint = split_fingerprint(source, tokens)
+    split = source.describe().get("split")
+    return {"split_fingerprint": fingerprint, "split_canonical": is_canonical(split, fingerprint)}
 
 
 def _weights_in_use(agent: Agent) -> dict[str, Any]:
@@ -587,7 +591,7 @@ def evaluate(
         "checkpoint": None if config.agent.checkpoint is None else str(config.agent.checkpoint),
         "checkpoint_sha256": manifest["checkpoint_sha256"],
         **_weights_in_use(local_worker.agent),
-        "split_fingerprint": _split_fingerprint(config.source, tokens),
+        **_split_identity(config.source, tokens),
         "package_version": navsim_lite.__version__,
     }
     results.atomic_write_json(out / results.SUMMARY_FILE, summary)

@@ -20,6 +20,23 @@ def _bundled_split() -> str:
     return BUNDLED_SPLIT
 
 
+def built_in_scene_dir(split: str | None) -> Path:
+    """Where the built-in scenes of ``split`` are (generated on first use): the canonical train, val and
+    test splits (test when ``split`` is None), or the bundled mini set."""
+    if split == _bundled_split():
+        from navsim_lite.scenes.default import default_scene_dir
+
+        return Path(default_scene_dir())
+    from navsim_lite.scenes.canonical import CANONICAL_SPLITS, canonical_scene_dir
+
+    if split is not None and split not in CANONICAL_SPLITS:
+        raise InputError(
+            f"--split {split!r}: the built-in scenes have {', '.join((*CANONICAL_SPLITS, _bundled_split()))}; "
+            "pass --scenes DIR for a folder of your own"
+        )
+    return canonical_scene_dir(split or DEFAULT_SPLIT)
+
+
 class SceneSource(Protocol):
     def tokens(self) -> list[str]: ...
 
@@ -32,8 +49,9 @@ class SceneSource(Protocol):
 
 @dataclass
 class SceneDirSource:
-    """Every token of the logs in ``root`` (the bundled default scenes when ``root`` is None), narrowed to
-    ``split`` where the folder has a split index."""
+    """Every token of the logs in ``root``, narrowed to ``split`` where the folder has a split index; with
+    ``root`` None, the built-in scenes of ``split`` (`built_in_scene_dir`: the canonical test split by
+    default)."""
 
     root: Path | None = None
     split: str | None = None
@@ -44,11 +62,7 @@ class SceneDirSource:
 
     @property
     def scene_dir(self) -> Path:
-        if self.root is not None:
-            return Path(self.root)
-        from navsim_lite.scenes.default import default_scene_dir
-
-        return Path(default_scene_dir())
+        return Path(self.root) if self.root is not None else built_in_scene_dir(self.split)
 
     def _set(self):
         if self._scene_set is None:
@@ -61,9 +75,9 @@ class SceneDirSource:
 
     def resolved_split(self) -> str | None:
         """The split whose tokens are evaluated: ``split``, which the folder's index must have; without
-        ``split``: ``test``, or the bundled scenes' own split, or None (every token) where the folder has
-        no index. A folder whose index has neither and no ``split`` asked is an error, so that a run never
-        silently scores a mix of splits."""
+        ``split``: ``test``, or None (every token) where the folder has no index. A folder whose index has
+        splits but no ``test``, and no ``split`` asked, is an error, so that a run never silently scores a
+        mix of splits."""
         splits = list(self._set().splits())
         if self.split is not None:
             if not splits:
@@ -76,9 +90,8 @@ class SceneDirSource:
             return self.split
         if not splits:
             return None
-        for default in (DEFAULT_SPLIT, *([] if self.root is not None else [_bundled_split()])):
-            if default in splits:
-                return default
+        if DEFAULT_SPLIT in splits:
+            return DEFAULT_SPLIT
         raise InputError(
             f"{self.scene_dir} has no {DEFAULT_SPLIT!r} split: choose one of {', '.join(splits)} with --split"
         )

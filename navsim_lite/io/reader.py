@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import hashlib
 import json
 import math
 import os
@@ -223,6 +224,19 @@ class LogFile:
         if self._metadata is None:
             self._metadata = self._read_metadata()
         return self._metadata
+
+    def content_digest(self) -> str:
+        """BLAKE2b (32 hex digits) of what the log says: its metadata record and every scene message
+        (topic, time, payload) in file order. Not the file's bytes, so that the compressor's build, the
+        chunking, the MCAP library's version and rendered sensor channels leave it unchanged."""
+        digest = hashlib.blake2b(digest_size=16)
+        with self._mcap_errors("metadata"):
+            records = [r.metadata for r in self._reader.iter_metadata() if r.name == METADATA_NAME]
+        digest.update(json.dumps(records, sort_keys=True).encode())
+        for topic, time_ns, data in self._messages(list(DATA_CHANNELS)):
+            digest.update(f"\n{topic} {time_ns} {len(data)}\n".encode())
+            digest.update(data)
+        return digest.hexdigest()
 
     def _read_metadata(self) -> LogFileMetadata:
         with self._mcap_errors("metadata"):

@@ -30,6 +30,7 @@ import numpy as np
 
 from navsim_lite.errors import InputError
 from navsim_lite.io.atomic import atomic_write
+from navsim_lite.io.fingerprint import split_fingerprint
 from navsim_lite.registry import AgentSpec, config_to_dict
 from navsim_lite.training import distributed
 from navsim_lite.training.dataset import (
@@ -40,7 +41,7 @@ from navsim_lite.training.dataset import (
     train_subset,
 )
 from navsim_lite.training.protocol import PROTOCOL, TrainingSchedule
-from navsim_lite.training.provenance import code_version, split_fingerprint
+from navsim_lite.training.provenance import code_version
 from navsim_lite.training.validation import DEFAULT_VAL_TOKENS, Validator, validation_tokens
 
 LAST_FILE = "last.pt"

@@ -6,11 +6,8 @@ import hashlib
 import importlib.util
 import inspect
 import subprocess
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-
-from navsim_lite.scene.log import parse_token
 
 # navsim-lite's packages (agents/, metrics/, scenes/ and leaderboard/ are installed under navsim_lite).
 _PACKAGES = (
@@ -53,16 +50,3 @@ def _git(checkout: Path, *args: str) -> str | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return done.stdout.strip() if done.returncode == 0 else None
-
-
-def split_fingerprint(source, tokens: Sequence[str]) -> str:
-    """A digest of the sorted ``tokens`` and of the bytes of the log files they come from (the digests
-    the feature cache keys its shards with)."""
-    from navsim_lite.training.feature_cache import log_digest
-
-    digest = hashlib.blake2b(digest_size=16)
-    ordered = sorted(tokens)
-    digest.update("\n".join(ordered).encode())
-    for log_name in sorted({parse_token(token)[0] for token in ordered}):
-        digest.update(f"\n{log_name} {log_digest(source.log_path(log_name))}".encode())
-    return digest.hexdigest()

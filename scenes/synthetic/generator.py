@@ -18,7 +18,7 @@ from navsim_lite.scenes.synthetic.jaywalker import maybe_add_jaywalker
 from navsim_lite.scenes.synthetic.network_map import sumo_to_map
 from navsim_lite.scenes.synthetic.town import build_network, design_town
 from navsim_lite.scenes.synthetic.traffic import DriverStyle, simulate
-from navsim_lite.scenes.synthetic.version import GENERATOR_VERSION
+from navsim_lite.scenes.synthetic.version import GENERATOR_VERSION, sumo_version
 
 GENERATOR = "navsim_lite.scenes.synthetic"
 LOG_TICKS = 200  # 20 s at 10 Hz
@@ -108,7 +108,7 @@ def _attempt(name: str, seed: int, attempt: int, num_ticks: int) -> Log:
         licence="CC0-1.0",
         extra={
             "attempt": attempt,
-            "sumo_version": _sumo_version(),
+            "sumo_version": sumo_version(),
             "driver_style": asdict(style),
             "junctions": sorted(kind for _, _, kind in town.nodes.values()),
             "roads": len(town.roads),
@@ -141,15 +141,6 @@ def _route_roadblocks(edges: list[str], map_) -> tuple[str, ...]:
             break
         route.append(connector)
     return tuple(route)
-
-
-def _sumo_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("eclipse-sumo")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def count_types(log: Log) -> dict[str, int]:

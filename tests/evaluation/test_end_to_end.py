@@ -36,10 +36,10 @@ def test_human_run_folder(human_run):
         assert summary["metrics"][name] == pytest.approx(sum(r[name] for r in valid) / len(valid))
     assert summary["scorer"]["profile"] == "navsim-v1.1" and summary["scorer"]["version"]
     assert summary["agent"] == "human" and summary["split"] == "test"
-    # which scenes, exactly: the tokens and their logs' bytes (train.json's digest), and which release
+    # which scenes, exactly: the tokens and their logs' content (train.json's digest), and which release
     from navsim_lite import __version__
     from navsim_lite.evaluation.sources import SceneDirSource
-    from navsim_lite.training.provenance import split_fingerprint
+    from navsim_lite.io.fingerprint import split_fingerprint
 
     tokens = [r["token"] for r in rows]
     assert summary["split_fingerprint"] == split_fingerprint(
