@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "navsim_lite.cli.evaluate",  # eval, train, agents
     "navsim_lite.cli.export",  # export
     "navsim_lite.cli.report",  # report table
+    "navsim_lite.cli.viz",  # viz
 )
 DEBUG_FLAG = "--debug"
 EXIT_USAGE = 2

@@ -265,7 +265,7 @@ def leaderboard_command(
     write_report(runs, out, title, _scene_lookup(runs[0], scenes))
     typer.echo(f"{len(runs)} runs -> {out}")
     if rerun is not None:
-        from navsim_lite.leaderboard.recording import record_token
+        from navsim_lite.leaderboard.recording import RunTrace, record_token
         from navsim_lite.leaderboard.report import most_contested_token, run_labels
 
         chosen = token or most_contested_token(runs)
@@ -275,7 +275,7 @@ def leaderboard_command(
             for run, label in zip(runs, run_labels(runs), strict=True)
             if chosen in run.plans
         }
-        record_token(source.scene(chosen), plans, rerun)
+        record_token(source.scene(chosen), [RunTrace(label, poses) for label, poses in plans.items()], rerun)
         typer.echo(f"token {chosen} -> {rerun}")
 
 
