@@ -120,12 +120,12 @@ def test_leaderboard_cli_writes_the_report(runs, tmp_path, capsys):
 
 def test_rerun_recording_of_the_most_contested_token(runs, tmp_path):
     pytest.importorskip("rerun")
-    from navsim_lite.leaderboard.recording import record_token
+    from navsim_lite.leaderboard.recording import RunTrace, record_token
 
     loaded = load_runs([runs / "cv", runs / "noisy"])
     token = most_contested_token(loaded)
     scene = LogsSource(_logs()).scene(token)
-    path = record_token(scene, {r.agent: r.plans[token] for r in loaded}, tmp_path / "token.rrd")
+    path = record_token(scene, [RunTrace(r.agent, r.plans[token]) for r in loaded], tmp_path / "token.rrd")
     data = path.read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 1000
 
