@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -123,17 +122,18 @@ def record_token(
         ) from None
 
     path = Path(path)
+    # rerun creates the file itself (with the permissions a plain open gives); beside the target, so that
+    # os.replace moves it into place in one step
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-    except OSError as error:
-        raise NavsimLiteError(f"--out {path}: cannot write there ({error.strerror or error})") from None
-    try:
         stream = rr.RecordingStream(application_id, recording_id=scene.token, send_properties=False)
         stream.set_log_time_enabled(False)  # the file depends on the token and runs only, not on when
         stream.set_log_tick_enabled(False)
         stream.save(tmp)
+    except (OSError, RuntimeError) as error:  # rerun reports a file it cannot create as RuntimeError
+        raise NavsimLiteError(f"--out {path}: cannot write there ({error})") from None
+    try:
         _SceneWriter(rr, stream, scene).write(runs, sensor_frames)
         stream.flush()
         stream.disconnect()  # closes the file and writes its footer
@@ -141,7 +141,7 @@ def record_token(
     except OSError as error:
         raise NavsimLiteError(f"--out {path}: writing the recording failed ({error})") from None
     finally:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -141,4 +141,4 @@ def test_bad_input_is_one_line(recorded, tmp_path, capsys, case, expected):
     assert main([*args, "--cache", str(root / "metric_cache"), "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip()
     assert expected in err and len(err.splitlines()) == 1
-    assert not out.exists() and not list(tmp_path.glob(".out.rrd.*"))
+    assert not out.exists() and not list(tmp_path.rglob(".out.rrd.*"))  # nor a temporary file left
