@@ -141,7 +141,7 @@ def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str])
     )
 
 
-def _disagreement(token: str, runs: Sequence[RunResult]) -> float:
+def disagreement(token: str, runs: Sequence[RunResult]) -> float:
     scores = [
         r.row(token).get("score") for r in runs if r.row(token) is not None and r.row(token).get("valid")
     ]
@@ -156,7 +156,7 @@ def _readable(value):
 
 def most_contested_token(runs: Sequence[RunResult]) -> str:
     tokens = sorted({r["token"] for run in runs for r in run.rows})
-    return min(tokens, key=lambda t: (-_disagreement(t, runs), t))
+    return min(tokens, key=lambda t: (-disagreement(t, runs), t))
 
 
 def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboard", scene_of=None) -> str:
@@ -179,7 +179,7 @@ def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboa
             "per-token score distribution",
         ),
     ]
-    contested = sorted(tokens, key=lambda t: (-_disagreement(t, runs), t))[:MAX_PLAN_FIGURES]
+    contested = sorted(tokens, key=lambda t: (-disagreement(t, runs), t))[:MAX_PLAN_FIGURES]
     plan_figures = []
     for token in contested:
         plans = {

@@ -158,8 +158,8 @@ def paired_comparison(
     runs: Sequence[RunResult], first: str, second: str, seeds_group_by: str | None = None
 ) -> dict[str, Any]:
     """Per-token PDMS differences ``first - second`` (rows named by their table label) over the tokens
-    valid in both, with the bootstrap interval of the mean difference. Refuses rows scored on different
-    tokens."""
+    valid in both, with the bootstrap interval of the mean difference and its sign-flip p-value. Refuses
+    rows scored on different tokens."""
     rows = {row.label: row for row in agent_rows(runs, seeds_group_by)}
     for label in (first, second):
         if label not in rows:
@@ -172,24 +172,47 @@ def paired_comparison(
             f"--paired {first} {second}: scored on different tokens ({len(only_a)} only in {first}, "
             f"{len(only_b)} only in {second}, e.g. {example}); pair runs of the same tokens"
         )
-    scores_a, scores_b = a.token_values("score"), b.token_values("score")
-    common = sorted(scores_a.keys() & scores_b.keys())
+    return paired_metric(a, b, "pdms", context=f"--paired {first} {second}")
+
+
+def paired_metric(a: AgentRow, b: AgentRow, metric: str, context: str) -> dict[str, Any]:
+    """``metric`` (``pdms`` or a sub-score) of rows ``a - b`` token by token over the tokens valid in
+    both (the caller has checked that they have the same tokens); ``context`` starts the error that no
+    token is valid in both."""
+    column = results.METRIC_COLUMNS[metric]
+    values_a, values_b = a.token_values(column), b.token_values(column)
+    common = sorted(values_a.keys() & values_b.keys())
     if not common:
-        raise InputError(f"--paired {first} {second}: no token is valid in both")
-    difference = statistics.paired_difference([scores_a[t] for t in common], [scores_b[t] for t in common])
+        raise InputError(f"{context}: no token is valid in both")
+    difference = statistics.paired_difference([values_a[t] for t in common], [values_b[t] for t in common])
     return {
-        "first": first,
-        "second": second,
-        "metric": "pdms",
+        "first": a.label,
+        "second": b.label,
+        "metric": metric,
         "num_tokens": difference.num_tokens,
         "num_excluded": len(a.tokens) - len(common),
+        "first_mean": math.fsum(values_a[t] for t in common) / len(common),
+        "second_mean": math.fsum(values_b[t] for t in common) / len(common),
         "mean_difference": difference.mean,
         "ci": [difference.low, difference.high],
+        "p_value": difference.p_value,
         "significant": difference.significant,
     }
 
 
 # --- markdown ------------------------------------------------------------------------------------------
+P_VALUE_METHOD = (
+    f"two-sided sign-flip permutation test of a zero mean difference "
+    f"({statistics.BOOTSTRAP_RESAMPLES:,} random flips, seed {statistics.BOOTSTRAP_SEED})"
+)
+
+
+def p_value_text(p: float) -> str:
+    """A Monte Carlo p-value cannot be below 1 / (resamples + 1): print that bound as such."""
+    floor = 1.0 / (statistics.BOOTSTRAP_RESAMPLES + 1)
+    return f"< {floor:.4f}" if p <= floor else f"{p:.4f}"
+
+
 def _x100(value: float) -> str:
     return f"{100.0 * value:.1f}"
 
@@ -269,6 +292,7 @@ def render_paired_markdown(paired: dict[str, Any]) -> list[str]:
         str(paired["num_tokens"]),
         signed(paired["mean_difference"]),
         f"[{signed(low)}, {signed(high)}]",
+        p_value_text(paired["p_value"]),
         "yes" if paired["significant"] else "no",
     ]
     header = [
@@ -276,13 +300,14 @@ def render_paired_markdown(paired: dict[str, Any]) -> list[str]:
         "tokens",
         "Δ PDMS ×100",
         f"{statistics.CONFIDENCE_LEVEL:.0%} interval",
+        "p",
         "significant",
     ]
-    out = _markdown_table(header, [":--", "--:", "--:", ":--", ":--"], [line])
+    out = _markdown_table(header, [":--", "--:", "--:", ":--", "--:", ":--"], [line])
     out.append("")
     out.append(
         "Per-token PDMS differences on the tokens both score validly; significant: the bootstrap interval of "
-        "the mean difference excludes 0."
+        f"the mean difference excludes 0; p: {P_VALUE_METHOD}."
     )
     if paired["num_excluded"]:
         excluded = paired["num_excluded"]
@@ -294,7 +319,9 @@ __all__ = [
     "AgentRow",
     "agent_rows",
     "headline_table",
+    "p_value_text",
     "paired_comparison",
+    "paired_metric",
     "render_markdown",
     "render_paired_markdown",
 ]

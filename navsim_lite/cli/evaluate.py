@@ -76,9 +76,15 @@ def eval_command(
         help="seconds a chunk may take per token (default 60); past that its worker is stopped and the "
         "chunk's tokens are failed",
     ),
+    report: bool = typer.Option(
+        True,
+        "--report/--no-report",
+        help="end with the run's own leaderboard site in OUT/report/ (a few token pages; not for EPDMS)",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ) -> None:
-    """Score an agent on every token of a scene folder: writes scores.csv and summary.json."""
+    """Score an agent on every token of a scene folder: writes scores.csv and summary.json, and the run's
+    report (OUT/report/index.html)."""
     from navsim_lite.errors import InputError
     from navsim_lite.evaluation import EvaluationConfig, evaluate
     from navsim_lite.evaluation.scoring import default_scorer_factory, scoring_profile
@@ -115,8 +121,29 @@ def eval_command(
     if limit is not None:
         selection = f"the first {limit} tokens of {selection}"
     typer.echo(eval_result_lines(summary, selection, out_dir))
+    if report and "pdms" in summary["metrics"]:  # the site shows PDMS runs only
+        typer.echo(f"  {'report':<13}{_run_report(out_dir, scenes)}")
     if summary["num_failed"] == summary["num_scenes"]:
         raise InputError(f"every token failed; the reasons are in {out_dir / 'scores.csv'}'s error column")
+
+
+EVAL_REPORT_DIR = "report"
+EVAL_REPORT_TOKEN_PAGES = 3  # eval is timed: its report draws a few pictures only
+
+
+def _run_report(out_dir: Path, scenes: Path | None) -> Path:
+    """The one-run site of a finished eval, in OUT/report/."""
+    from navsim_lite.leaderboard import load_run
+    from navsim_lite.leaderboard.site import build_site
+
+    run = load_run(out_dir)
+    return build_site(
+        [run],
+        out_dir / EVAL_REPORT_DIR,
+        f"navsim-lite eval: {run.agent}",
+        _scene_lookup(run, scenes),
+        token_pages=EVAL_REPORT_TOKEN_PAGES,
+    )
 
 
 def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str:
@@ -243,32 +270,64 @@ def _val_source(scenes: Path | None, train_source, val_split: str | None):
     return SceneDirSource(scenes, "val") if "val" in SceneSet(train_source.scene_dir).splits() else None
 
 
+DEFAULT_SITE = Path("leaderboard-site")
+
+
 @app.command("leaderboard")
 def leaderboard_command(
     run_dirs: list[Path] = typer.Argument(..., help="run folders written by navsim-lite eval"),
-    out: Path = typer.Option(Path("leaderboard.html"), "--out", help="HTML report to write"),
-    title: str = typer.Option("navsim-lite leaderboard", "--title"),
-    rerun: Path = typer.Option(None, "--rerun", help="also write a rerun recording (.rrd) of one token"),
-    token: str = typer.Option(
-        None, "--token", help="token to record (default: where the runs disagree most)"
+    out: Path = typer.Option(
+        DEFAULT_SITE,
+        "--out",
+        help="folder of the static site (index.html, agents/, tokens/, assets/); a path ending in .html "
+        "writes the older single self-contained page instead (no intervals, no sorting)",
     ),
+    title: str = typer.Option("navsim-lite leaderboard", "--title"),
+    seeds_group_by: str = typer.Option(
+        None,
+        "--seeds-group-by",
+        help="agent: one row per agent over its runs that differ only in training seed (mean ± std)",
+    ),
+    token_pages: int = typer.Option(
+        20, "--token-pages", min=0, help="pages for the N most contested (then worst) tokens"
+    ),
+    tokens: list[str] = typer.Option(
+        None, "--token", help="also a page for this token (repeatable); with --rerun, the token to record"
+    ),
+    markdown: bool = typer.Option(
+        False,
+        "--markdown",
+        help="print the markdown table the README shows (one per split fingerprint) and write nothing",
+    ),
+    rerun: Path = typer.Option(None, "--rerun", help="also write a rerun recording (.rrd) of one token"),
     scenes: Path = typer.Option(
         None, "--scenes", help="scene folder of the runs (default: from summary.json)"
     ),
 ) -> None:
-    """Compare runs: a self-contained HTML report (table, plots, per-token drill-down), optionally a
-    rerun recording of one token with every run's plan."""
-    from navsim_lite.leaderboard import load_runs
-    from navsim_lite.leaderboard.report import write_report
+    """Compare runs: a static site that works offline and from file:// (a sortable table per split
+    fingerprint with 95 % bootstrap intervals, per-agent and per-token pages), optionally a rerun
+    recording of one token with every run's plan."""
+    from navsim_lite.leaderboard import load_runs, site
 
     runs = load_runs(run_dirs)
-    write_report(runs, out, title, _scene_lookup(runs[0], scenes))
-    typer.echo(f"{len(runs)} runs -> {out}")
+    if markdown:
+        typer.echo(site.markdown_tables(runs, seeds_group_by), nl=False)
+        return
+    if out.suffix == ".html":
+        from navsim_lite.leaderboard.report import write_report
+
+        write_report(runs, out, title, _scene_lookup(runs[0], scenes))
+        typer.echo(f"{len(runs)} runs -> {out} (a single page; name a folder for the site)")
+    else:
+        index = site.build_site(
+            runs, out, title, _scene_lookup(runs[0], scenes), seeds_group_by, token_pages, tokens or ()
+        )
+        typer.echo(f"{len(runs)} runs -> {index}")
     if rerun is not None:
         from navsim_lite.leaderboard.recording import record_token
         from navsim_lite.leaderboard.report import most_contested_token, run_labels
 
-        chosen = token or most_contested_token(runs)
+        chosen = tokens[0] if tokens else most_contested_token(runs)
         source = _run_scene_source(runs[0], scenes)
         plans = {
             label: run.plans[chosen]

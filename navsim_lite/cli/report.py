@@ -1,5 +1,5 @@
 """``navsim-lite report table``: the headline table of run folders with confidence intervals, as markdown
-(what the README's tables are pasted from) or JSON."""
+(what the README's tables are pasted from) or JSON; ``navsim-lite compare``: two runs token by token."""
 
 from __future__ import annotations
 
@@ -54,6 +54,34 @@ def table_command(
     else:
         atomic_write_text(out, text)
         typer.echo(f"{len(table['rows'])} rows -> {out}")
+
+
+@app.command("compare")
+def compare_command(
+    run_a: Path = typer.Argument(..., help="run folder A (written by navsim-lite eval)"),
+    run_b: Path = typer.Argument(..., help="run folder B, scored on the same split and tokens"),
+    top: int = typer.Option(10, "--top", min=0, help="list the N tokens where the PDMS differs most"),
+    output_format: str = typer.Option("markdown", "--format", help="markdown or json"),
+) -> None:
+    """A - B token by token: the mean paired difference of PDMS and of each sub-score x 100 with its 95 %
+    percentile-bootstrap interval over tokens (2,000 resamples, seed 0) and a two-sided p-value from a
+    sign-flip permutation test (2,000 random sign flips of the per-token differences, seed 0), over the
+    tokens valid in both; then the --top tokens where the PDMS differs most, with both scores and the
+    sub-scores that changed. Refused where the runs have different split fingerprints, scorer profiles or
+    token sets."""
+    import json
+
+    from navsim_lite.errors import InputError
+    from navsim_lite.leaderboard import load_run
+    from navsim_lite.leaderboard.compare import compare_runs, render_comparison
+
+    if output_format not in FORMATS:
+        raise InputError(f"--format {output_format!r}: expected one of {', '.join(FORMATS)}")
+    comparison = compare_runs(load_run(run_a), load_run(run_b), top)
+    if output_format == "json":
+        typer.echo(json.dumps(comparison, indent=2, allow_nan=False))
+    else:
+        typer.echo(render_comparison(comparison), nl=False)
 
 
 @report_app.command("perception")

@@ -3,7 +3,9 @@
 The bootstrap resamples tokens with replacement ``BOOTSTRAP_RESAMPLES`` times from a generator seeded with
 ``BOOTSTRAP_SEED`` and takes the 2.5 and 97.5 percentiles of the resampled means (the percentile method,
 numpy's linear interpolation between order statistics). The seed is fixed so that the same scores always
-give the same interval; it does not depend on the run seed. Numpy only, no torch.
+give the same interval; it does not depend on the run seed. A paired difference also gets the p-value of
+a sign-flip permutation test (`sign_flip_p_value`), from a generator seeded the same way. Numpy only, no
+torch.
 """
 
 from __future__ import annotations
@@ -64,12 +66,13 @@ def bootstrap_settings() -> dict[str, object]:
 @dataclass(frozen=True)
 class PairedDifference:
     """Mean per-token difference ``a - b`` over ``num_tokens`` tokens scored by both, with its bootstrap
-    interval; significant when the interval excludes 0."""
+    interval and its two-sided sign-flip p-value; significant when the interval excludes 0."""
 
     mean: float
     low: float
     high: float
     num_tokens: int
+    p_value: float
 
     @property
     def significant(self) -> bool:
@@ -86,7 +89,29 @@ def paired_difference(
             f"paired_difference needs two equal-length non-empty vectors, got {len(a)}, {len(b)}"
         )
     low, high = bootstrap_interval(differences, level)
-    return PairedDifference(math.fsum(differences) / len(differences), low, high, len(differences))
+    mean = math.fsum(differences) / len(differences)
+    return PairedDifference(mean, low, high, len(differences), sign_flip_p_value(differences))
+
+
+def sign_flip_p_value(
+    differences: Sequence[float] | np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED
+) -> float:
+    """Two-sided p-value of "the mean paired difference is 0": under that hypothesis each token's
+    difference is as likely to have either sign, so the observed ``|mean|`` is compared with the means of
+    ``resamples`` random sign flips; ``(1 + #{|flipped mean| >= |mean|}) / (1 + resamples)``, never 0.
+    Identical runs (every difference 0) give 1."""
+    differences = np.asarray(differences, dtype=np.float64)
+    n = len(differences)
+    observed = abs(differences.mean())
+    rng = np.random.default_rng(seed)
+    block = max(1, _DRAWS_PER_BLOCK // n)
+    extreme = 0
+    for start in range(0, resamples, block):
+        stop = min(start + block, resamples)
+        signs = rng.integers(0, 2, size=(stop - start, n)) * 2 - 1
+        # a tolerance, so that flips giving the observed mean up to rounding count as extreme
+        extreme += int(np.count_nonzero(np.abs((signs * differences).mean(axis=1)) >= observed - 1e-12))
+    return (1 + extreme) / (1 + resamples)
 
 
 def seed_spread(values: Sequence[float]) -> tuple[float, float | None]:
@@ -108,4 +133,5 @@ __all__ = [
     "bootstrap_settings",
     "paired_difference",
     "seed_spread",
+    "sign_flip_p_value",
 ]

@@ -14,6 +14,7 @@ from navsim_lite.evaluation.statistics import (
     bootstrap_interval,
     bootstrap_means,
     paired_difference,
+    sign_flip_p_value,
     seed_spread,
 )
 from tests.reporting.helpers import NOISY, fake_run
@@ -58,8 +59,18 @@ def test_paired_difference_flags_a_real_difference_only():
     assert (same.mean, same.low, same.high, same.significant) == (0.0, 0.0, 0.0, False)
     noise = paired_difference(base, base[np.random.default_rng(3).permutation(200)])
     assert not noise.significant  # the same scores on shuffled tokens: no systematic difference
+    assert clear.p_value < 0.01 and same.p_value == 1.0 and noise.p_value > 0.05
     with pytest.raises(ValueError):
         paired_difference([], [])
+
+
+def test_sign_flip_p_value_matches_the_exact_permutation_test():
+    """Five equal positive differences: of the 2^5 sign patterns, only all + and all - are as extreme, so
+    the exact two-sided p-value is 2/32; the seeded Monte Carlo estimate is within its sampling error."""
+    p = sign_flip_p_value([0.1] * 5)
+    assert abs(p - 2 / 32) < 0.015
+    assert p == sign_flip_p_value([0.1] * 5)  # fixed seed: the same p every time
+    assert sign_flip_p_value([0.0, 0.0]) == 1.0
 
 
 def test_seed_spread():

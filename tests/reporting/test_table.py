@@ -107,11 +107,12 @@ def test_paired_comparison(runs, capsys):
     assert code == 0
     row = next(line for line in out.splitlines() if line.startswith("| constant_velocity − noisy |"))
     cells = row.strip("| ").split(" | ")
-    assert cells[1] == "27" and cells[2].startswith("+") and cells[4] == "yes"
+    assert cells[1] == "27" and cells[2].startswith("+") and cells[5] == "yes"
+    assert float(cells[4].removeprefix("< ")) < 0.01  # p
     labels = ("constant_velocity (cv)", "constant_velocity (cv2)")
     code, out, _ = _table(capsys, runs / "cv", runs / "cv2", "--paired", *labels)
     assert code == 0
-    assert "| constant_velocity (cv) − constant_velocity (cv2) | 27 | +0.0 | [+0.0, +0.0] | no |" in out
+    assert "| constant_velocity (cv) − constant_velocity (cv2) | 27 | +0.0 | [+0.0, +0.0] | 1.0000 | no |" in out
     code, _, err = _table(capsys, runs / "cv", runs / "noisy0", "--paired", "constant_velocity", "nobody")
     assert code == 1 and "no row 'nobody'" in err
 
