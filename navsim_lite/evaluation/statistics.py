@@ -94,7 +94,9 @@ def paired_difference(
 
 
 def sign_flip_p_value(
-    differences: Sequence[float] | np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED
+    differences: Sequence[float] | np.ndarray,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
 ) -> float:
     """Two-sided p-value of "the mean paired difference is 0": under that hypothesis each token's
     difference is as likely to have either sign, so the observed ``|mean|`` is compared with the means of

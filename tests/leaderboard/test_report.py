@@ -16,12 +16,9 @@ from navsim_lite.leaderboard.report import most_contested_token, render_report
 from navsim_lite.registry import AgentSpec
 from tests.evaluation.helpers import NoisyAgent, fake_scorer_factory
 from tests.fixtures.roads import mapless_log, mapless_logs
+from tests.leaderboard.helpers import HOSTILE, ScriptNameAgent, logs_with_a_hostile_token
 
-HOSTILE = "<script>alert(1)</script>"
-
-
-def _logs():
-    return [*mapless_logs(), mapless_log(f"evil{HOSTILE}", 5.0)]
+_logs = logs_with_a_hostile_token
 
 
 @pytest.fixture(scope="module")
@@ -67,10 +64,6 @@ class BadMathNameAgent(NoisyAgent):
     name = "a$x^$b"  # malformed mathtext: matplotlib raised ValueError
 
 
-class ScriptNameAgent(NoisyAgent):
-    name = HOSTILE
-
-
 def test_report_draws_user_strings_literally_and_escapes_them(tmp_path, monkeypatch):
     import matplotlib.text
 
@@ -80,7 +73,7 @@ def test_report_draws_user_strings_literally_and_escapes_them(tmp_path, monkeypa
     for agent in agents:
         evaluate(
             EvaluationConfig(
-                agent=AgentSpec(f"{__name__}:{agent.__name__}"),
+                agent=AgentSpec(f"{agent.__module__}:{agent.__name__}"),
                 source=LogsSource(mapless_logs(), split="test"),
                 scorer_factory=fake_scorer_factory,
                 out_dir=tmp_path / agent.__name__,

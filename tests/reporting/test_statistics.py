@@ -14,8 +14,8 @@ from navsim_lite.evaluation.statistics import (
     bootstrap_interval,
     bootstrap_means,
     paired_difference,
-    sign_flip_p_value,
     seed_spread,
+    sign_flip_p_value,
 )
 from tests.reporting.helpers import NOISY, fake_run
 

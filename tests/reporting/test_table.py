@@ -112,7 +112,9 @@ def test_paired_comparison(runs, capsys):
     labels = ("constant_velocity (cv)", "constant_velocity (cv2)")
     code, out, _ = _table(capsys, runs / "cv", runs / "cv2", "--paired", *labels)
     assert code == 0
-    assert "| constant_velocity (cv) − constant_velocity (cv2) | 27 | +0.0 | [+0.0, +0.0] | 1.0000 | no |" in out
+    assert (
+        "| constant_velocity (cv) − constant_velocity (cv2) | 27 | +0.0 | [+0.0, +0.0] | 1.0000 | no |" in out
+    )
     code, _, err = _table(capsys, runs / "cv", runs / "noisy0", "--paired", "constant_velocity", "nobody")
     assert code == 1 and "no row 'nobody'" in err
 
