@@ -54,7 +54,8 @@ SITE_STYLE = """
 th[data-key] { cursor: pointer; } th[aria-sort=descending]::after { content: " ▼"; }
 th[aria-sort=ascending]::after { content: " ▲"; }
 .ci { color: #666; font-size: 0.8em; white-space: nowrap; }
-td.text, th.text { text-align: left; } img.bev { width: 440px; }
+td.text, th.text { text-align: left; } div.wide { overflow-x: auto; }
+table.sortable th, table.sortable td { padding: 0.2em 0.4em; } img.bev { width: 440px; }
 h2.split { margin-top: 2em; font-size: 1.1em; } .custom { color: #a05a00; } .unknown { color: #666; }
 ul.explain { margin: 0; padding-left: 1.2em; }
 nav a { margin-right: 1em; }
@@ -282,9 +283,9 @@ def _agent_table(group: _Group, link_depth: int | None, only: str | None = None)
         cells.append(f'<td class="text">{_e(", ".join(scorers))}</td>')
         body.append(f'<tr data-rank="{rank}">{"".join(cells)}</tr>')
     return (
-        f'<table class="sortable"><thead><tr>{head}</tr></thead>\n<tbody>\n'
+        f'<div class="wide"><table class="sortable"><thead><tr>{head}</tr></thead>\n<tbody>\n'
         + "\n".join(body)
-        + "\n</tbody></table>"
+        + "\n</tbody></table></div>"
     )
 
 

@@ -53,6 +53,24 @@ def test_human_run_folder(human_run):
     assert all(r["drivable_area_compliance"] == 1.0 for r in valid)
 
 
+def test_eval_writes_its_own_report(human_run):
+    """The one-run site: its table, a few token pages with the scene's picture and the scorer's words."""
+    index = (human_run / "report" / "index.html").read_text()
+    assert index.count('<tr data-rank="') == 1 and ">human</a>" in index
+    token_pages = sorted((human_run / "report" / "tokens").glob("*.html"))
+    assert 1 <= len(token_pages) <= 3
+    assert all(page.with_suffix(".png").is_file() for page in token_pages)
+    assert not any("scene not available" in page.read_text() for page in token_pages)  # drawn on the map
+
+
+def test_eval_prints_the_report_path_unless_told_not_to(scene_dir, metric_cache_dir, tmp_path, capsys):
+    assert _eval(scene_dir, metric_cache_dir, tmp_path / "a", "--agent", "human", "--limit", "2") == 0
+    assert f"report       {tmp_path / 'a' / 'report' / 'index.html'}" in capsys.readouterr().out
+    args = ("--agent", "human", "--limit", "1", "--no-report")
+    assert _eval(scene_dir, metric_cache_dir, tmp_path / "b", *args) == 0
+    assert "report       " not in capsys.readouterr().out and not (tmp_path / "b" / "report").exists()
+
+
 def test_pdm_closed_makes_full_progress_against_itself(scene_dir, metric_cache_dir, human_run, tmp_path):
     assert _eval(scene_dir, metric_cache_dir, tmp_path / "pdm", "--agent", "pdm_closed") == 0
     rows = read_scores_csv(tmp_path / "pdm" / "scores.csv")
