@@ -17,6 +17,7 @@ from navsim_lite.leaderboard.table import (
     AgentRow,
     p_value_text,
     paired_metric,
+    x100,
 )
 
 DEFAULT_TOP = 10
@@ -101,10 +102,6 @@ def _changed_sub_scores(row_a: dict[str, Any], row_b: dict[str, Any]) -> dict[st
     return changed
 
 
-def _x100(value: float | None) -> str:
-    return "–" if value is None else f"{100.0 * value:.1f}"
-
-
 def _cell(text) -> str:
     return str(text).replace("|", "\\|")  # a pipe in a name would split its markdown cell
 
@@ -124,8 +121,8 @@ def render_comparison(comparison: dict[str, Any]) -> str:
     for m in comparison["metrics"]:
         low, high = m["ci"]
         lines.append(
-            f"| {results.SHORT_NAMES[m['metric']]} | {m['num_tokens']} | {_x100(m['first_mean'])} | "
-            f"{_x100(m['second_mean'])} | {100 * m['mean_difference']:+.1f} | "
+            f"| {results.SHORT_NAMES[m['metric']]} | {m['num_tokens']} | {x100(m['first_mean'])} | "
+            f"{x100(m['second_mean'])} | {100 * m['mean_difference']:+.1f} | "
             f"[{100 * low:+.1f}, {100 * high:+.1f}] | {p_value_text(m['p_value'])} | "
             f"{'yes' if m['significant'] else 'no'} |"
         )
@@ -147,11 +144,10 @@ def render_comparison(comparison: dict[str, Any]) -> str:
         ]
         for t in comparison["tokens"]:
             changed = ", ".join(
-                f"{results.SHORT_NAMES[name]} {_x100(x)} → {_x100(y)}"
-                for name, (x, y) in t["changed"].items()
+                f"{results.SHORT_NAMES[name]} {x100(x)} → {x100(y)}" for name, (x, y) in t["changed"].items()
             )
             lines.append(
-                f"| {_cell(t['token'])} | {_x100(t['first'])} | {_x100(t['second'])} | "
+                f"| {_cell(t['token'])} | {x100(t['first'])} | {x100(t['second'])} | "
                 f"{100 * t['difference']:+.1f} | {changed or 'none'} |"
             )
     return "\n".join(lines) + "\n"

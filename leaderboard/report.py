@@ -37,7 +37,7 @@ details { margin: 0.2em 0; } summary { cursor: pointer; font-family: monospace; 
 """
 
 
-def _e(value) -> str:
+def escape(value) -> str:
     return html.escape(str(value), quote=True)
 
 
@@ -46,7 +46,7 @@ def _pct(value) -> str:
 
 
 def _img(png: bytes, alt: str) -> str:
-    return f'<img alt="{_e(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">'
+    return f'<img alt="{escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">'
 
 
 def run_labels(runs: Sequence[RunResult]) -> list[str]:
@@ -68,9 +68,9 @@ def _mode_cell(name: str, modes: dict | None) -> str:
 
 
 def _summary_table(runs: Sequence[RunResult], labels: Sequence[str]) -> str:
-    head = "".join(f"<th>{_e(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
+    head = "".join(f"<th>{escape(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
     with_modes = any(run.summary.get("modes") for run in runs)
-    head += "".join(f"<th>{_e(MODE_HEADERS[n])}</th>" for n in MODE_METRICS) if with_modes else ""
+    head += "".join(f"<th>{escape(MODE_HEADERS[n])}</th>" for n in MODE_METRICS) if with_modes else ""
     lines = [
         "<table><tr><th>#</th><th>agent</th><th>split</th><th>tokens</th><th>failed</th>"
         f"<th>PDMS</th>{head}<th>scorer</th><th>run folder</th></tr>"
@@ -83,9 +83,9 @@ def _summary_table(runs: Sequence[RunResult], labels: Sequence[str]) -> str:
             "".join(f"<td>{_mode_cell(n, s.get('modes'))}</td>" for n in MODE_METRICS) if with_modes else ""
         )
         lines.append(
-            f"<tr><td>{rank}</td><td>{_e(label)}</td><td>{_e(s.get('split'))}</td><td>{_e(s.get('num_scenes'))}</td>"
-            f"<td>{_e(s.get('num_failed'))}</td><td><b>{_pct(m.get('pdms'))}</b></td>{cells}"
-            f"<td>{_e(scorer.get('profile', ''))} {_e(scorer.get('version', ''))}</td><td>{_e(run.path)}</td></tr>"
+            f"<tr><td>{rank}</td><td>{escape(label)}</td><td>{escape(s.get('split'))}</td><td>{escape(s.get('num_scenes'))}</td>"
+            f"<td>{escape(s.get('num_failed'))}</td><td><b>{_pct(m.get('pdms'))}</b></td>{cells}"
+            f"<td>{escape(scorer.get('profile', ''))} {escape(scorer.get('version', ''))}</td><td>{escape(run.path)}</td></tr>"
         )
     lines.append("</table>")
     return "\n".join(lines)
@@ -100,13 +100,11 @@ def _version_warning(runs: Sequence[RunResult]) -> str:
     if len(scorers) <= 1:
         return ""
     listed = ", ".join(f"{p} {v}" for p, v in sorted(scorers))
-    return (
-        f'<p class="warning"><b>Warning:</b> these runs were scored by different scorers ({_e(listed)}).</p>'
-    )
+    return f'<p class="warning"><b>Warning:</b> these runs were scored by different scorers ({escape(listed)}).</p>'
 
 
 def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str]) -> str:
-    head = "".join(f"<th>{_e(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
+    head = "".join(f"<th>{escape(SHORT_NAMES[n])}</th>" for n in SUB_SCORES)
     rows = []
     scores = []
     for run, label in zip(runs, labels, strict=True):
@@ -115,8 +113,8 @@ def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str])
             continue
         if not row.get("valid"):
             rows.append(
-                f'<tr><td>{_e(label)}</td><td class="invalid" colspan="{len(SUB_SCORES) + 2}">invalid: '
-                f"{_e(row.get('error', ''))}</td></tr>"
+                f'<tr><td>{escape(label)}</td><td class="invalid" colspan="{len(SUB_SCORES) + 2}">invalid: '
+                f"{escape(row.get('error', ''))}</td></tr>"
             )
             continue
         scores.append(row.get("score"))
@@ -125,18 +123,18 @@ def _token_details(token: str, runs: Sequence[RunResult], labels: Sequence[str])
             for n in SUB_SCORES
         )
         explanations = "; ".join(
-            f"{_e(c)}: {_e(_readable(row[c]))}"
+            f"{escape(c)}: {escape(readable(row[c]))}"
             for c in run.explanation_columns
             if row.get(c) not in (None, "")
         )
         rows.append(
-            f"<tr><td>{_e(label)}</td><td><b>{_pct(row.get('score'))}</b></td>{cells}"
+            f"<tr><td>{escape(label)}</td><td><b>{_pct(row.get('score'))}</b></td>{cells}"
             f'<td class="explain">{explanations}</td></tr>'
         )
     valid = [s for s in scores if s is not None]
     spread = f" (scores {_pct(min(valid))}–{_pct(max(valid))})" if valid else ""
     return (
-        f"<details><summary>{_e(token)}{_e(spread)}</summary><table><tr><th>agent</th><th>score</th>{head}"
+        f"<details><summary>{escape(token)}{escape(spread)}</summary><table><tr><th>agent</th><th>score</th>{head}"
         f"<th>explanation</th></tr>{''.join(rows)}</table></details>"
     )
 
@@ -149,7 +147,7 @@ def disagreement(token: str, runs: Sequence[RunResult]) -> float:
     return max(scores) - min(scores) if len(scores) > 1 else 0.0
 
 
-def _readable(value):
+def readable(value):
     """Numbers as a reader wants them in the drill-down: 16.93, not 16.928844861982974."""
     return f"{value:.2f}" if isinstance(value, float) else value
 
@@ -190,8 +188,8 @@ def render_report(runs: Sequence[RunResult], title: str = "navsim-lite leaderboa
             plan_figures.append(_img(plots.plans_figure(token, plans, scene), f"plans of {token}"))
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>{_e(title)}</title><style>{STYLE}</style></head><body>",
-        f"<h1>{_e(title)}</h1>",
+        f"<title>{escape(title)}</title><style>{STYLE}</style></head><body>",
+        f"<h1>{escape(title)}</h1>",
         "<p>PDMS is the mean per-token score over valid tokens (NAVSIM v1.1); sub-scores are means over the same "
         "tokens, x 100.</p>",
         _version_warning(runs),

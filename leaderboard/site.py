@@ -19,7 +19,6 @@ names are slugs of them."""
 from __future__ import annotations
 
 import hashlib
-import html
 import math
 import re
 from collections import Counter
@@ -37,10 +36,12 @@ from navsim_lite.leaderboard.report import (
     MODE_METRICS,
     STYLE,
     disagreement,
+    escape,
+    readable,
     run_labels,
 )
 from navsim_lite.leaderboard.store import RunResult
-from navsim_lite.leaderboard.table import TABLE_METRICS, AgentRow, agent_rows, headline_table
+from navsim_lite.leaderboard.table import TABLE_METRICS, AgentRow, agent_rows, headline_table, x100
 
 DEFAULT_TOKEN_PAGES = 20
 WORST_TOKENS = 15
@@ -113,18 +114,6 @@ SORT_SCRIPT = """
   if (asked) sortBy(asked[1], Boolean(asked[2]));
 })();
 """
-
-
-def _e(value) -> str:
-    return html.escape(str(value), quote=True)
-
-
-def _x100(value: float | None) -> str:
-    return "–" if value is None else f"{100.0 * value:.1f}"
-
-
-def _readable(value) -> str:
-    return f"{value:.2f}" if isinstance(value, float) else str(value)
 
 
 def slug(text: str) -> str:
@@ -207,7 +196,7 @@ def _page(title: str, body: str, depth: int, script: str = "") -> str:
     up = "../" * depth
     return (
         "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
-        f"<meta name='viewport' content='width=device-width'><title>{_e(title)}</title>"
+        f"<meta name='viewport' content='width=device-width'><title>{escape(title)}</title>"
         f"<link rel='stylesheet' href='{up}assets/style.css'></head>\n<body>\n"
         + (f"<nav><a href='{up}index.html'>leaderboard</a></nav>\n" if depth else "")
         + f"{body}\n"
@@ -219,12 +208,12 @@ def _page(title: str, body: str, depth: int, script: str = "") -> str:
 def _metric_td(cell: dict[str, Any], bold: bool = False) -> str:
     if cell["mean"] is None:
         return '<td data-v="">–</td>'
-    text = _x100(cell["mean"])
+    text = x100(cell["mean"])
     text = f"<b>{text}</b>" if bold else text
     if cell["std"] is not None:
-        text += f" ± {_x100(cell['std'])}"
+        text += f" ± {x100(cell['std'])}"
     if cell["ci"] is not None:
-        text += f'<br><span class="ci">[{_x100(cell["ci"][0])}, {_x100(cell["ci"][1])}]</span>'
+        text += f'<br><span class="ci">[{x100(cell["ci"][0])}, {x100(cell["ci"][1])}]</span>'
     return f'<td data-v="{cell["mean"]!r}">{text}</td>'
 
 
@@ -232,12 +221,12 @@ def _mode_tds(modes: dict[str, Any] | None) -> str:
     if modes is None:
         return '<td data-v="">–</td>' * (len(MODE_METRICS) + 1)
     k = modes["k"]
-    cells = [f'<td data-v="{max(k) if isinstance(k, list) else k}">{_e(k)}</td>']
+    cells = [f'<td data-v="{max(k) if isinstance(k, list) else k}">{escape(k)}</td>']
     for name in MODE_METRICS:
         cell = modes[name]
-        text = f"{cell['mean']:.2f}" if name == "diversity_m" else _x100(cell["mean"])
+        text = f"{cell['mean']:.2f}" if name == "diversity_m" else x100(cell["mean"])
         if cell["std"] is not None:
-            text += f" ± {cell['std']:.2f}" if name == "diversity_m" else f" ± {_x100(cell['std'])}"
+            text += f" ± {cell['std']:.2f}" if name == "diversity_m" else f" ± {x100(cell['std'])}"
         cells.append(f'<td data-v="{cell["mean"]!r}">{text}</td>')
     return "".join(cells)
 
@@ -259,7 +248,7 @@ def _agent_table(group: _Group, link_depth: int | None, only: str | None = None)
         f'<th data-key="{key}" data-type="{kind}" title="click to sort"'
         + (' aria-sort="descending"' if key == "pdms" else "")  # the order the page is written in
         + (' class="text"' if kind == "text" else "")
-        + f">{_e(text)}</th>"
+        + f">{escape(text)}</th>"
         for key, text, kind in headers
     )
     body = []
@@ -267,7 +256,7 @@ def _agent_table(group: _Group, link_depth: int | None, only: str | None = None)
         if only is not None and row["agent"] != only:
             continue
         runs = group.rows[row["agent"]].runs
-        name = _e(row["agent"])
+        name = escape(row["agent"])
         if link_depth is not None:
             name = f'<a href="{"../" * link_depth}{group.agent_page(row["agent"])}">{name}</a>'
         cells = [f'<td data-v="{rank}">{rank}</td>', f'<td class="text">{name}</td>']
@@ -280,7 +269,7 @@ def _agent_table(group: _Group, link_depth: int | None, only: str | None = None)
         cells += [_metric_td(row["metrics"][name], bold=name == "pdms") for name in TABLE_METRICS]
         cells += [_mode_tds(row["modes"])] if with_modes else []
         scorers = sorted({f"{(r.summary.get('scorer') or {}).get('profile', '')}" for r in runs})
-        cells.append(f'<td class="text">{_e(", ".join(scorers))}</td>')
+        cells.append(f'<td class="text">{escape(", ".join(scorers))}</td>')
         body.append(f'<tr data-rank="{rank}">{"".join(cells)}</tr>')
     return (
         f'<div class="wide"><table class="sortable"><thead><tr>{head}</tr></thead>\n<tbody>\n'
@@ -302,7 +291,9 @@ def _bootstrap_note(table: dict[str, Any]) -> str:
             "; K modes: oracle PDMS is the best of K per token, mode-mean the mean over the K, driven = best the "
             "share of tokens where the driven plan scores as high as the best mode"
         )
-    return f"<p>{_e(text)}.</p>" + "".join(f'<p class="warning">Note: {_e(n)}.</p>' for n in table["notes"])
+    return f"<p>{escape(text)}.</p>" + "".join(
+        f'<p class="warning">Note: {escape(n)}.</p>' for n in table["notes"]
+    )
 
 
 def _explanation_items(run: RunResult, row: dict[str, Any]) -> tuple[list[tuple[str, str]], list[str]]:
@@ -315,7 +306,7 @@ def _explanation_items(run: RunResult, row: dict[str, Any]) -> tuple[list[tuple[
         if item and not (term in SUB_SCORES and value is not None and value >= 1.0):
             terms.append((term, text))
     details = [
-        f"{column}: {_readable(row[column])}"
+        f"{column}: {readable(row[column])}"
         for column in run.explanation_columns
         if column != EXPLANATION_COLUMN and row.get(column) not in (None, "")
     ]
@@ -324,17 +315,17 @@ def _explanation_items(run: RunResult, row: dict[str, Any]) -> tuple[list[tuple[
 
 def _explanation_html(run: RunResult, row: dict[str, Any], with_details: bool) -> str:
     terms, details = _explanation_items(run, row)
-    items = [f"<li><b>{_e(SHORT_NAMES.get(t, t))}</b>: {_e(text)}</li>" for t, text in terms]
-    items += [f"<li>{_e(d)}</li>" for d in details] if with_details else []
+    items = [f"<li><b>{escape(SHORT_NAMES.get(t, t))}</b>: {escape(text)}</li>" for t, text in terms]
+    items += [f"<li>{escape(d)}</li>" for d in details] if with_details else []
     return f'<ul class="explain">{"".join(items)}</ul>' if items else ""
 
 
 def _score_tds(row: dict[str, Any]) -> str:
-    cells = [f"<td><b>{_x100(row.get('score'))}</b></td>"]
+    cells = [f"<td><b>{x100(row.get('score'))}</b></td>"]
     for name in SUB_SCORES:
         value = row.get(name)
         bad = ' class="bad"' if value is not None and value < 1.0 else ""
-        cells.append(f"<td{bad}>{_x100(value)}</td>")
+        cells.append(f"<td{bad}>{x100(value)}</td>")
     return "".join(cells)
 
 
@@ -344,7 +335,7 @@ def _score_head(first: str) -> str:
 
 def _token_link(token: str, token_pages: dict[str, str], depth: int) -> str:
     page = token_pages.get(token)
-    return f'<a href="{"../" * depth}{page}">{_e(token)}</a>' if page else _e(token)
+    return f'<a href="{"../" * depth}{page}">{escape(token)}</a>' if page else escape(token)
 
 
 def _explanation_kind(text: str) -> str:
@@ -371,8 +362,8 @@ def _failure_reasons(row: AgentRow) -> str:
     parts = ["<h2>Failure reasons</h2>"]
     if errors:
         lines = [
-            f"<tr><td>{_e(message)}</td><td>{len(tokens)}</td>"
-            f'<td class="text">{_e(", ".join(tokens[:3]))}</td></tr>'
+            f"<tr><td>{escape(message)}</td><td>{len(tokens)}</td>"
+            f'<td class="text">{escape(", ".join(tokens[:3]))}</td></tr>'
             for message, tokens in sorted(errors.items(), key=lambda item: (-len(item[1]), item[0]))
         ]
         parts.append(
@@ -385,9 +376,9 @@ def _failure_reasons(row: AgentRow) -> str:
     lines = []
     for name in SUB_SCORES:
         common = kinds.get(name, Counter()).most_common(2)
-        explained = "; ".join(f"{_e(kind)} ({count})" for kind, count in common)
+        explained = "; ".join(f"{escape(kind)} ({count})" for kind, count in common)
         lines.append(
-            f'<tr><td>{_e(SHORT_NAMES[name])}</td><td>{below[name]}</td><td class="text">{explained}</td></tr>'
+            f'<tr><td>{escape(SHORT_NAMES[name])}</td><td>{below[name]}</td><td class="text">{explained}</td></tr>'
         )
     parts.append(
         f"<h3>Terms below 1 (of {total} token rows)</h3><table><tr><th>term</th><th>tokens below 1</th>"
@@ -410,7 +401,7 @@ def _histograms(values: dict[str, list[float]]) -> str:
             for i, count in enumerate(counts)
         )
         parts.append(
-            f'<figure class="hist"><div>{bars}</div><figcaption>{_e(SHORT_NAMES[name])} '
+            f'<figure class="hist"><div>{bars}</div><figcaption>{escape(SHORT_NAMES[name])} '
             f"(0 to 1, {len(metric_values)} tokens)</figcaption></figure>"
         )
     return f'<div class="hists">{"".join(parts)}</div>'
@@ -418,12 +409,12 @@ def _histograms(values: dict[str, list[float]]) -> str:
 
 def _agent_page(group: _Group, row: AgentRow, token_pages: dict[str, str]) -> str:
     parts = [
-        f"<h1>{_e(row.label)}</h1>",
-        f"<p>{_e(split_heading(row.runs, group.fingerprint, group.status))}</p>",
+        f"<h1>{escape(row.label)}</h1>",
+        f"<p>{escape(split_heading(row.runs, group.fingerprint, group.status))}</p>",
     ]
     runs = "".join(
-        f"<li>{_e(run.path)} (seed {_e(run.summary.get('seed'))}, checkpoint sha256 "
-        f"{_e(run.summary.get('checkpoint_sha256') or 'none')})</li>"
+        f"<li>{escape(run.path)} (seed {escape(run.summary.get('seed'))}, checkpoint sha256 "
+        f"{escape(run.summary.get('checkpoint_sha256') or 'none')})</li>"
         for run in row.runs
     )
     parts.append(f"<ul>{runs}</ul>")
@@ -442,7 +433,7 @@ def _agent_page(group: _Group, row: AgentRow, token_pages: dict[str, str]) -> st
             f"<tr><td>{_token_link(token, token_pages, 1)}</td>{_score_tds({**token_row, 'score': scores[token]})}"
             f'<td class="explain">{_explanation_html(first, token_row, with_details=False)}</td></tr>'
         )
-    source = f" (explanations of {_e(first.path)})" if len(row.runs) > 1 else ""
+    source = f" (explanations of {escape(first.path)})" if len(row.runs) > 1 else ""
     parts.append(
         f"<h2>Worst {len(worst)} tokens{source}</h2><table>{_score_head('token')}"
         '<th class="text">terms below 1</th></tr>'
@@ -460,7 +451,7 @@ def _token_page(
     scene,
     figures: bool,
 ) -> tuple[str, bytes]:
-    parts = [f"<h1>{_e(token)}</h1>"]
+    parts = [f"<h1>{escape(token)}</h1>"]
     image = b""
     plans = {HUMAN_LABEL: scene.future_trajectory()} if scene is not None else {}
     plans.update(
@@ -468,9 +459,9 @@ def _token_page(
     )
     if figures and plans:
         image = plots.plans_figure(token, plans, scene)
-        note = "" if scene is not None else f"<p>{_e(SCENE_LESS_NOTE)}</p>"
+        note = "" if scene is not None else f"<p>{escape(SCENE_LESS_NOTE)}</p>"
         parts.append(
-            f'<img class="bev" alt="bird\'s-eye view of {_e(token)}" src="{slug(token)}.png">{note}'
+            f'<img class="bev" alt="bird\'s-eye view of {escape(token)}" src="{slug(token)}.png">{note}'
             "<p>Driven plans in the ego frame (x forward up, y left); runs do not store the simulated "
             "states, so the plans are drawn as planned.</p>"
         )
@@ -479,11 +470,15 @@ def _token_page(
         row = run.row(token)
         if row is None:
             continue
-        name = f'<a href="../{agent_pages[id(run)]}">{_e(label)}</a>' if id(run) in agent_pages else _e(label)
+        name = (
+            f'<a href="../{agent_pages[id(run)]}">{escape(label)}</a>'
+            if id(run) in agent_pages
+            else escape(label)
+        )
         if not row.get("valid"):
             lines.append(
                 f'<tr><td>{name}</td><td class="invalid" colspan="{len(SUB_SCORES) + 2}">invalid: '
-                f"{_e(row.get(results.ERROR_COLUMN, ''))}</td></tr>"
+                f"{escape(row.get(results.ERROR_COLUMN, ''))}</td></tr>"
             )
             continue
         lines.append(
@@ -546,11 +541,11 @@ def build_site(
         atomic_write_text(out_dir / token_files[token], page)
         if image:
             atomic_write_bytes(out_dir / "tokens" / f"{slug(token)}.png", image)
-    parts = [f"<h1>{_e(title)}</h1>"]
+    parts = [f"<h1>{escape(title)}</h1>"]
     for group in groups:
         status = f' class="{group.status}"' if group.status != "canonical" else ""
         parts += [
-            f'<h2 class="split"><span{status}>{_e(split_heading(group.runs, group.fingerprint, group.status))}'
+            f'<h2 class="split"><span{status}>{escape(split_heading(group.runs, group.fingerprint, group.status))}'
             "</span></h2>",
             _agent_table(group, link_depth=0),
             _bootstrap_note(group.table),
@@ -563,7 +558,7 @@ def build_site(
             atomic_write_bytes(out_dir / "assets" / f"metrics-{group.number}.png", bars)
             parts.append(f'<img alt="metrics per agent" src="assets/metrics-{group.number}.png">')
     links = "".join(
-        f"<li>{_token_link(t, token_files, 0)} (spread {_x100(disagreement(t, runs))})</li>" for t in chosen
+        f"<li>{_token_link(t, token_files, 0)} (spread {x100(disagreement(t, runs))})</li>" for t in chosen
     )
     parts.append(f"<h2>Token pages ({len(chosen)}: asked, most contested, worst)</h2><ul>{links}</ul>")
     index = out_dir / "index.html"

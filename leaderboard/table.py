@@ -213,18 +213,19 @@ def p_value_text(p: float) -> str:
     return f"< {floor:.4f}" if p <= floor else f"{p:.4f}"
 
 
-def _x100(value: float) -> str:
-    return f"{100.0 * value:.1f}"
+def x100(value: float | None) -> str:
+    """A score (a fraction) as the tables print it: x 100 to one decimal, "–" where there is none."""
+    return "–" if value is None else f"{100.0 * value:.1f}"
 
 
 def _score_cell(cell: dict[str, Any], bold: bool = False) -> str:
     if cell["mean"] is None:
         return "–"
-    text = f"**{_x100(cell['mean'])}**" if bold else _x100(cell["mean"])
+    text = f"**{x100(cell['mean'])}**" if bold else x100(cell["mean"])
     if cell["std"] is not None:
-        text += f" ± {_x100(cell['std'])}"
+        text += f" ± {x100(cell['std'])}"
     if cell["ci"] is not None:
-        text += f" [{_x100(cell['ci'][0])}, {_x100(cell['ci'][1])}]"
+        text += f" [{x100(cell['ci'][0])}, {x100(cell['ci'][1])}]"
     return text
 
 
@@ -232,7 +233,7 @@ def _mode_cell(name: str, modes: dict[str, Any] | None) -> str:
     if modes is None:
         return "–"
     cell = modes[name]
-    scaled = (lambda v: f"{v:.2f}") if name == "diversity_m" else _x100
+    scaled = (lambda v: f"{v:.2f}") if name == "diversity_m" else x100
     text = scaled(cell["mean"])
     return text if cell["std"] is None else f"{text} ± {scaled(cell['std'])}"
 
@@ -324,4 +325,5 @@ __all__ = [
     "paired_metric",
     "render_markdown",
     "render_paired_markdown",
+    "x100",
 ]
