@@ -79,16 +79,24 @@ def ego_frame_view(origin: np.ndarray):
 
 
 @literal_text
-def plans_figure(token: str, plans: Mapping[str, np.ndarray], scene=None) -> bytes:
+def plans_figure(
+    token: str, plans: Mapping[str, np.ndarray], scene=None, human: np.ndarray | None = None
+) -> bytes:
     """Each run's driven plan of one token in the ego frame: x forward drawn upwards, y (left +) drawn
-    leftwards, as seen from above; over the token's map and objects where its ``scene`` is given. The
-    legend sits below the axes, so it never covers a plan."""
+    leftwards, as seen from above; over the token's map and objects where its ``scene`` is given, and the
+    ``human`` log's future (black, dashed) where given. The legend sits below the axes, so it never covers
+    a plan."""
     plt = _pyplot()
     figure, axes = plt.subplots(figsize=(3.6, 4.4))
-    reach = max([float(np.abs(poses[:, :2]).max()) for poses in plans.values() if len(poses)] + [10.0])
+    drawn = [*plans.values(), *([] if human is None else [human])]
+    reach = max([float(np.abs(poses[:, :2]).max()) for poses in drawn if len(poses)] + [10.0])
     if scene is not None:
         axes.set_facecolor("#f7f7f2")
         draw_scene(axes, scene, ego_frame_view(scene.current_pose), radius_m=1.5 * reach + 10.0)
+    if human is not None:
+        axes.plot(
+            human[:, 1], human[:, 0], "k--", marker="x", markersize=4, lw=1.2, label="human (log)", zorder=11
+        )
     for label, poses in plans.items():
         axes.plot(poses[:, 1], poses[:, 0], marker="o", markersize=3, lw=1.5, label=label, zorder=12)
     axes.plot([0], [0], marker="s", color="black", zorder=13)

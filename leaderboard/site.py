@@ -48,14 +48,13 @@ WORST_TOKENS = 15
 HISTOGRAM_BINS = 10
 EXPLANATION_COLUMN = "explanation"  # the real scorer's "term: text | term: text" column
 EXPLANATION_SEPARATOR = " | "
-HUMAN_LABEL = "human (log)"
 SCENE_LESS_NOTE = "scene not available: the plans are drawn without the map"
 
 SITE_STYLE = """
 th[data-key] { cursor: pointer; } th[aria-sort=descending]::after { content: " ▼"; }
 th[aria-sort=ascending]::after { content: " ▲"; }
 .ci { color: #666; font-size: 0.8em; white-space: nowrap; }
-td.text, th.text { text-align: left; } div.wide { overflow-x: auto; }
+td.text, th.text { text-align: left; } td.nowrap { white-space: nowrap; } div.wide { overflow-x: auto; }
 table.sortable th, table.sortable td { padding: 0.2em 0.4em; } img.bev { width: 440px; }
 h2.split { margin-top: 2em; font-size: 1.1em; } .custom { color: #a05a00; } .unknown { color: #666; }
 ul.explain { margin: 0; padding-left: 1.2em; }
@@ -269,7 +268,7 @@ def _agent_table(group: _Group, link_depth: int | None, only: str | None = None)
         cells += [_metric_td(row["metrics"][name], bold=name == "pdms") for name in TABLE_METRICS]
         cells += [_mode_tds(row["modes"])] if with_modes else []
         scorers = sorted({f"{(r.summary.get('scorer') or {}).get('profile', '')}" for r in runs})
-        cells.append(f'<td class="text">{escape(", ".join(scorers))}</td>')
+        cells.append(f'<td class="text nowrap">{escape(", ".join(scorers))}</td>')
         body.append(f'<tr data-rank="{rank}">{"".join(cells)}</tr>')
     return (
         f'<div class="wide"><table class="sortable"><thead><tr>{head}</tr></thead>\n<tbody>\n'
@@ -453,12 +452,10 @@ def _token_page(
 ) -> tuple[str, bytes]:
     parts = [f"<h1>{escape(token)}</h1>"]
     image = b""
-    plans = {HUMAN_LABEL: scene.future_trajectory()} if scene is not None else {}
-    plans.update(
-        {label: run.plans[token] for run, label in zip(runs, labels, strict=True) if token in run.plans}
-    )
-    if figures and plans:
-        image = plots.plans_figure(token, plans, scene)
+    plans = {label: run.plans[token] for run, label in zip(runs, labels, strict=True) if token in run.plans}
+    human = scene.future_trajectory() if scene is not None else None
+    if figures and (plans or human is not None):
+        image = plots.plans_figure(token, plans, scene, human)
         note = "" if scene is not None else f"<p>{escape(SCENE_LESS_NOTE)}</p>"
         parts.append(
             f'<img class="bev" alt="bird\'s-eye view of {escape(token)}" src="{slug(token)}.png">{note}'
@@ -558,9 +555,14 @@ def build_site(
             atomic_write_bytes(out_dir / "assets" / f"metrics-{group.number}.png", bars)
             parts.append(f'<img alt="metrics per agent" src="assets/metrics-{group.number}.png">')
     links = "".join(
-        f"<li>{_token_link(t, token_files, 0)} (spread {x100(disagreement(t, runs))})</li>" for t in chosen
+        f"<li>{_token_link(t, token_files, 0)} (PDMS ×100 of the runs: "
+        f"{', '.join(x100((run.row(t) or {}).get('score')) for run in runs)})</li>"
+        for t in chosen
     )
-    parts.append(f"<h2>Token pages ({len(chosen)}: asked, most contested, worst)</h2><ul>{links}</ul>")
+    parts.append(
+        f"<h2>Token pages ({len(chosen)}: asked, then where the runs differ most, then the worst)</h2>"
+        f"<ul>{links}</ul>"
+    )
     index = out_dir / "index.html"
     atomic_write_text(index, _page(title, "\n".join(parts), depth=0, script=SORT_SCRIPT))
     return index
