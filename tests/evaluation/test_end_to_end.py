@@ -63,9 +63,8 @@ def test_eval_writes_its_own_report(human_run):
     assert not any("scene not available" in page.read_text() for page in token_pages)  # drawn on the map
 
 
-def test_eval_prints_the_report_path_unless_told_not_to(scene_dir, metric_cache_dir, tmp_path, capsys):
-    assert _eval(scene_dir, metric_cache_dir, tmp_path / "a", "--agent", "human", "--limit", "2") == 0
-    assert f"report       {tmp_path / 'a' / 'report' / 'index.html'}" in capsys.readouterr().out
+def test_eval_without_its_report(scene_dir, metric_cache_dir, tmp_path, capsys):
+    """(The printed report line: tests/evaluation/test_profiles.py.)"""
     args = ("--agent", "human", "--limit", "1", "--no-report")
     assert _eval(scene_dir, metric_cache_dir, tmp_path / "b", *args) == 0
     assert "report       " not in capsys.readouterr().out and not (tmp_path / "b" / "report").exists()

@@ -83,7 +83,7 @@ def test_eval_ends_with_scores_split_tokens_and_files(bundled_scenes, bundled_me
     assert (
         _eval(bundled_scenes, bundled_metric_cache, out, "--agent", "constant_velocity", "--limit", "3") == 0
     )
-    lines = capsys.readouterr().out.strip().splitlines()[-4:]
+    lines = capsys.readouterr().out.strip().splitlines()[-5:]
     summary = json.loads((out / "summary.json").read_text())
     assert lines[0] == (
         f"constant_velocity: PDMS {summary['metrics']['pdms']:.4f} on the first 3 tokens of split mini of "
@@ -92,6 +92,7 @@ def test_eval_ends_with_scores_split_tokens_and_files(bundled_scenes, bundled_me
     assert lines[1].split()[::2] == ["NC", "DAC", "DDC", "TTC", "EP", "C"]
     assert lines[2].split() == ["scores.csv", str(out / "scores.csv")]
     assert lines[3].split() == ["summary.json", str(out / "summary.json")]
+    assert lines[4].split() == ["report", str(out / "report" / "index.html")]  # the run's own site
 
 
 def test_unknown_profile_is_one_line(bundled_scenes, tmp_path, capsys):
