@@ -3,19 +3,32 @@
 set -e
 R=results/eval
 ORDER="human pdm_closed_mpc pdm_closed diffe2e diffusiondrive transfuser ego_status_mlp constant_velocity"
-runs() { for a in $ORDER; do ls -d "$R/$a-$1" "$R/$a"-s[0-9]-"$1" 2>/dev/null || true; done; }
+# the headline protocol trains 10 epochs (runs AGENT-sN-e10-test); the real splits were scored with
+# the 5-epoch checkpoints (AGENT-sN-SPLIT)
+runs() {
+  for a in $ORDER; do
+    ls -d "$R/$a-$1" 2>/dev/null || true
+    if [ "$1" = test ]; then ls -d "$R/$a"-s[0-9]-e10-test 2>/dev/null || true
+    else ls -d "$R/$a"-s[0-9]-"$1" 2>/dev/null || true; fi
+  done
+}
 for split in test real-nuscenes real-ngsim; do
   echo "### $split"; echo
   navsim-lite report table $(runs "$split") --seeds-group-by agent; echo
 done
-echo "### paired (test)"; echo
-learned=$(ls -d "$R"/*-s[0-9]-test)
 paired() { navsim-lite report table "$@" --seeds-group-by agent | sed -n '/^| comparison/,/^Per-token/p'; echo; }
-paired $learned --paired diffe2e diffusiondrive
-paired $learned --paired diffe2e transfuser
-paired $learned --paired diffusiondrive transfuser
-paired $learned "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
-paired $learned "$R/ego_status_mlp-test" --paired diffe2e ego_status_mlp
+pairs() {
+  paired "$@" --paired diffe2e diffusiondrive
+  paired "$@" --paired diffe2e transfuser
+  paired "$@" --paired diffusiondrive transfuser
+  paired "$@" "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
+  paired "$@" "$R/ego_status_mlp-test" --paired diffe2e ego_status_mlp
+}
+echo "### paired (test)"; echo
+pairs "$R"/*-s[0-9]-e10-test
+echo "### training length: 5 epochs (test)"; echo
+navsim-lite report table "$R/ego_status_mlp-test" "$R"/*-s[0-9]-test --seeds-group-by agent; echo
+pairs "$R"/*-s[0-9]-test
 echo "### diffe2e inference ablations (test)"; echo
 navsim-lite report table "$R/diffe2e-s0-test" results/ablation/diffe2e-s0-*; echo
 echo "### diffusiondrive inference ablations (test, seed 0)"; echo
@@ -48,6 +61,3 @@ for seed in 0 1 2; do
   if [ $header = yes ]; then echo "$rows"; header=no; else echo "$rows" | tail -n +3; fi
 done
 echo
-echo "### training length: 10 epochs (test)"; echo
-navsim-lite report table "$R"/*-s[0-9]-e10-test --seeds-group-by agent
-paired "$R"/transfuser-s[0-9]-e10-test "$R/ego_status_mlp-test" --paired transfuser ego_status_mlp
