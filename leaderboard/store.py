@@ -61,7 +61,23 @@ def load_run(path: Path) -> RunResult:
         raise InputError(
             f"{path}: scored with --profile navsim-v2 (EPDMS); leaderboards and tables compare PDMS runs only"
         )
+    _check_every_token_scored(path, summary, rows)
     return RunResult(path, summary, rows, results.read_plans(path / results.PLANS_FILE))
+
+
+def _check_every_token_scored(path: Path, summary: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+    """A token missing from scores.csv (a run cut short, an edited file) is an error, never a smaller
+    average: every scored token has a row, a failed one too (score 0 and its error)."""
+    tokens = [row["token"] for row in rows]
+    if len(set(tokens)) != len(tokens):
+        repeated = next(t for t in tokens if tokens.count(t) > 1)
+        raise InputError(f"{path / results.SCORES_FILE}: token {repeated!r} has more than one row")
+    expected = summary.get("num_scenes")
+    if expected is not None and expected != len(tokens):
+        raise InputError(
+            f"{path / results.SCORES_FILE}: {len(tokens)} token rows, but {results.SUMMARY_FILE} says "
+            f"num_scenes {expected}: the run is incomplete (continue it with eval --resume)"
+        )
 
 
 def load_runs(paths: Iterable[Path]) -> list[RunResult]:

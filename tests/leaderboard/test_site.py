@@ -71,7 +71,7 @@ def test_index_table_rows_intervals_and_mode_columns(site, runs):
     assert f"<b>{100 * summary['metrics']['pdms']:.1f}</b>" in index
     assert f"[{100 * low:.1f}, {100 * high:.1f}]" in index
     assert 'data-key="oracle_pdms"' in index and 'data-key="k"' in index  # best-of-K for the multi-modal run
-    assert "split test · fingerprint none · split not known to be canonical" in index
+    assert "split test · fingerprint none · custom split (not ranked with canonical results)" in index
 
 
 def test_agent_page_lists_failures_and_worst_tokens(site):

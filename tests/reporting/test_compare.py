@@ -86,3 +86,15 @@ def test_runs_of_other_tokens_are_refused(runs, capsys):
     code, _, err = _compare(capsys, runs / "cv", runs / "cv_first10")
     assert code == 1
     assert "scores.csv field 'token' differs (18 tokens only in the first, 0 only in the second" in err
+
+
+def test_a_run_missing_a_token_is_an_error_not_a_smaller_average(runs, tmp_path, capsys):
+    cut = shutil.copytree(runs / "cv", tmp_path / "cut")
+    lines = (cut / "scores.csv").read_text().splitlines(keepends=True)
+    (cut / "scores.csv").write_text("".join(lines[:-1]))  # the last token's row lost
+    code, _, err = _compare(capsys, runs / "noisy", cut)
+    assert code == 1 and err.count("\n") == 1
+    assert "27 token rows, but summary.json says num_scenes 28: the run is incomplete" in err
+    (cut / "scores.csv").write_text("".join(lines + lines[-1:]))  # a token twice
+    code, _, err = _compare(capsys, runs / "noisy", cut)
+    assert code == 1 and "has more than one row" in err
