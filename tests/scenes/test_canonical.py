@@ -135,3 +135,13 @@ def test_a_canonical_split_without_manifest_or_unknown_is_refused(tmp_path, monk
     assert (
         err.count("\n") == 1 and "--split 'holiday': the built-in scenes have train, val, test, mini" in err
     )
+
+
+def test_training_without_scenes_validates_on_the_canonical_val_split():
+    """`navsim-lite train` without --scenes: the canonical train split, validated on the canonical val
+    split (resolved lazily: nothing is generated until the tokens are read)."""
+    from navsim_lite.cli.evaluate import _val_source
+    from navsim_lite.evaluation.sources import SceneDirSource
+
+    val = _val_source(None, SceneDirSource(None, "train"), None)
+    assert val.root is None and val.split == "val"
