@@ -135,6 +135,8 @@ def eval_command(
     selection = source.token_selection()
     if limit is not None:
         selection = f"the first {limit} tokens of {selection}"
+    else:  # a --limit subset is never the canonical split: no label for it
+        selection += _canonical_label(summary)
     typer.echo(eval_result_lines(summary, selection, out_dir))
     if report and "pdms" in summary["metrics"]:  # the site shows PDMS runs only
         typer.echo(f"  {'report':<13}{_run_report(out_dir, scenes)}")
@@ -186,9 +188,8 @@ def eval_result_lines(summary: dict, token_selection: str, out_dir: Path) -> str
     failed = f", {summary['num_failed']} failed" if summary["num_failed"] else ""
     return "\n".join(
         [
-            f"{summary['agent']}: {score_name.upper()} {number(score)} on {token_selection}"
-            f"{_canonical_label(summary)} of {summary['scenes']}: {valid} of {summary['num_scenes']} "
-            f"tokens scored{failed}",
+            f"{summary['agent']}: {score_name.upper()} {number(score)} on {token_selection} of "
+            f"{summary['scenes']}: {valid} of {summary['num_scenes']} tokens scored{failed}",
             "  "
             + "  ".join(f"{results.SHORT_NAMES[name]} {number(value)}" for name, value in metrics.items()),
             f"  {results.SCORES_FILE:<13}{out_dir / results.SCORES_FILE}",
