@@ -110,3 +110,22 @@ def perception_command(
         f"{agent} on {result['split']} ({len(data)} tokens): BEV mIoU {result['bev_miou'] * 100:.1f} ({ious}); "
         f"detection recall at 2 m {result['detection_recall_2m'] * 100:.1f} of {result['vehicles']} vehicles"
     )
+
+
+@report_app.command("failures")
+def failures_command(
+    run_dir: Path = typer.Argument(..., help="a run folder written by navsim-lite eval (its scores.csv)"),
+    top: int = typer.Option(None, "--top", min=1, help="at most this many reasons per term"),
+    out: Path = typer.Option(None, "--out", help="write the tables to this file instead of printing them"),
+) -> None:
+    """Why an agent fails: for each sub-score below 1, the reason the scorer's explanation gives
+    (numbers and object ids taken out), counted over the tokens, and the failures per source."""
+    from navsim_lite.evaluation.results import atomic_write_text, read_scores_csv
+    from navsim_lite.leaderboard.failures import failure_breakdown, render_breakdown
+
+    text = render_breakdown(failure_breakdown(read_scores_csv(run_dir / "scores.csv")), top)
+    if out is None:
+        typer.echo(text, nl=False)
+    else:
+        atomic_write_text(out, text)
+        typer.echo(f"failure breakdown -> {out}")
