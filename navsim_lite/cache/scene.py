@@ -8,7 +8,7 @@ import hashlib
 
 import numpy as np
 
-from navsim_lite.planning.forecasts import ObjectFrames
+from navsim_lite.planning.forecasts import UNEXPLAINED_STOPS, ObjectFrames
 from navsim_lite.planning.route import scene_route
 from navsim_lite.scene.ego import EGO_FIELDS
 from navsim_lite.scene.map import Map
@@ -154,4 +154,5 @@ def scene_digest(scene: Scene) -> str:
     _update(digest, scene.tracks.tokens, scene.tracks.types, scene.tracks.valid)
     _update(digest, *(getattr(scene.tracks, name) for name in TRACK_FIELDS))
     _update(digest, scene.traffic_lights.ids, scene.traffic_lights.states, scene.driving_command)
+    digest.update(repr(scene.metadata.extra.get(UNEXPLAINED_STOPS)).encode())  # PDM-Closed stops at them
     return digest.hexdigest()

@@ -129,3 +129,25 @@ def red_light_stops(scene: Scene, route_lane_ids: tuple[str, ...]) -> np.ndarray
         if not convex_overlap(ego, corners_of_boxes(box)):
             boxes.append(box)
     return np.array(boxes).reshape(-1, 5)
+
+
+UNEXPLAINED_STOPS = "unexplained_stops"  # log metadata key written by the real-data importers
+
+
+def recorded_stop_boxes(scene: Scene) -> np.ndarray:
+    """Stop lines ``(M, 5)`` where the recorded human waits with nothing recorded ahead of it (a signal
+    or stop sign the source does not record; `navsim_lite.scenes.importers.convert.unexplained_stops`),
+    for the stops that have not ended by the current frame and begin within the window's future. The
+    importer lists them in ``metadata.extra["unexplained_stops"]``; logs without the key (synthetic,
+    OpenScene, parity) get none, so PDM-Closed plans there exactly as before."""
+    stops = scene.metadata.extra.get(UNEXPLAINED_STOPS)
+    if not stops:
+        return np.zeros((0, 5))
+    last_tick = scene.window_start + len(scene.timestamps_us) - 1
+    ego = corners_of_boxes(ego_box(scene.current_pose, scene.vehicle))
+    boxes = [
+        np.asarray(stop["box"], dtype=np.float64)
+        for stop in stops
+        if stop["end_tick"] > scene.current_tick and stop["start_tick"] <= last_tick
+    ]
+    return np.array([b for b in boxes if not convex_overlap(ego, corners_of_boxes(b))]).reshape(-1, 5)

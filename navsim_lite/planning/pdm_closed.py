@@ -18,7 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from navsim_lite.geometry.polylines import Path
-from navsim_lite.planning.forecasts import ObjectFrames, constant_velocity_forecast, red_light_stops
+from navsim_lite.planning.forecasts import (
+    ObjectFrames,
+    constant_velocity_forecast,
+    recorded_stop_boxes,
+    red_light_stops,
+)
 from navsim_lite.planning.idm import IDMParameters, Rollout, rollout_proposals
 from navsim_lite.planning.route import Route, scene_route, speed_limit
 from navsim_lite.scene.map import Lane
@@ -132,7 +137,9 @@ def plan_scene(
         phantom_first_leader=profile == "navsim-v1.1",
         params=config.idm,
         vehicle=scene.vehicle,
-        stop_boxes=red_light_stops(scene, context.route.lane_ids),
+        stop_boxes=np.concatenate(
+            [red_light_stops(scene, context.route.lane_ids), recorded_stop_boxes(scene)]
+        ),
     )
     _, result = simulate_and_score(scene, context, rollout.poses[:, : PROPOSAL_STEPS + 1], profile)
     scores = np.asarray(result.score, dtype=np.float64)

@@ -13,12 +13,13 @@ the ego of one log in turn, its own trajectory the human log and every other obs
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from navsim_lite.errors import SceneLogError
+from navsim_lite.planning.forecasts import UNEXPLAINED_STOPS
 from navsim_lite.scene import (
     FUTURE_TICKS,
     HISTORY_TICKS,
@@ -44,6 +45,8 @@ from navsim_lite.scenes.importers.convert import (
     motion_from_positions,
     route_of,
     safe_log_name,
+    smooth_positions,
+    unexplained_stops,
     vehicle_of_size,
 )
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections, lane_polygon
@@ -342,6 +345,11 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
     """Every ego candidate of a CommonRoad file as one log (the first ``max_egos`` by obstacle order)."""
     path = Path(path)
     scenario = read_scenario(path)
+    # Recorded (video-tracked) positions are smoothed once, here, so the ego, its traffic and every
+    # quantity derived from them (motion, lane matching, coverage, stops) use the same path.
+    scenario.obstacles = [
+        o if o.static else replace(o, xy=smooth_positions(o.xy)) for o in scenario.obstacles
+    ]
     map_ = build_map(scenario)
     map_.validate(str(path))
     index = MapIndex(map_)
@@ -393,6 +401,7 @@ def _ego_log(
                 "recording": scenario.source,
                 "ego_obstacle_id": ego.id,
                 "ego_size": "recorded box",
+                UNEXPLAINED_STOPS: unexplained_stops(ego_states, vehicle, tracks),
             },
         ),
         vehicle=vehicle,

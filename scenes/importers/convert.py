@@ -100,6 +100,36 @@ class WorldExtent:
                 )
 
 
+# NGSIM positions come from video tracking and jitter by decimetres from frame to frame, which shows up
+# as sub-second speed swings (comfort failures of the human) and boxes wobbling into neighbours. They
+# are smoothed before anything is derived from them, with the symmetric exponential kernel that
+# Thiemann, Treiber & Kesting use to reconstruct NGSIM trajectories ("Estimating acceleration and
+# lane-changing dynamics from NGSIM trajectory data", Transportation Research Record 2088, 2008, eq. 1):
+# zero-phase (no lag, so a braking car does not brake late). At the ends of a track the series is
+# extended by point reflection (``scipy.signal.filtfilt``'s "odd" padding: constant velocity), so the
+# ends are smoothed as much as the middle instead of keeping their raw jitter. Velocity, heading
+# (direction of the smoothed velocity) and acceleration are all derivatives of the one smoothed path,
+# so position, speed and heading agree.
+POSITION_SMOOTHING_S = 0.5  # s: the kernel's decay width Delta (5 ticks); it spans +-3 Delta
+
+
+def smooth_positions(xy: np.ndarray, width_s: float = POSITION_SMOOTHING_S) -> np.ndarray:
+    """``(T, 2)`` positions smoothed by the symmetric exponential kernel ``w_d = exp(-|d| / Delta)``,
+    ``Delta = width_s / DT``, ``|d| <= 3 Delta``, normalised, over the series padded by point reflection
+    at both ends."""
+    xy = np.asarray(xy, dtype=np.float64)
+    delta = width_s / DT
+    pad = min(int(round(3 * delta)), len(xy) - 1)
+    if pad < 1:
+        return xy.copy()
+    head = 2 * xy[0] - xy[pad:0:-1]
+    tail = 2 * xy[-1] - xy[-2 : -pad - 2 : -1]
+    padded = np.concatenate([head, xy, tail])
+    kernel = np.exp(-np.abs(np.arange(-pad, pad + 1)) / delta)
+    kernel /= kernel.sum()
+    return np.stack([np.convolve(padded[:, axis], kernel, mode="valid") for axis in range(2)], axis=1)
+
+
 @dataclass
 class Motion:
     """Smoothed motion of one track segment: ``(T,)`` heading and yaw rate, ``(T, 2)`` global velocity
@@ -330,6 +360,63 @@ def driving_commands(poses: np.ndarray, route: Route) -> np.ndarray:
         else:
             commands[t] = DrivingCommand.STRAIGHT
     return commands
+
+
+# Stops of the human that the recording does not explain. Neither NGSIM (CommonRoad 2018b) nor nuScenes
+# records traffic-light states, so where the human waits at a red light or a stop sign the reference
+# planner sees an empty road and drives on, and EP scores the human against a drive it could not make.
+# A stop with no recorded object just ahead of the ego is such a wait: the importer lists it in the log
+# metadata (``extra["unexplained_stops"]``) and PDM-Closed stops at it as at a red light's stop line
+# (`navsim_lite.planning.forecasts.recorded_stop_boxes`). A stop behind a recorded car is left alone:
+# the reference sees that car and queues behind it itself.
+STOP_SPEED = 0.3  # m/s; below it the recorded ego counts as standing
+MIN_STOP_TICKS = 10  # 1 s: shorter dips below STOP_SPEED are creeping in a queue, not a wait
+LEAD_GAP = 8.0  # m from the ego's front bumper: an object this close ahead explains the stop
+LEAD_LATERAL_MARGIN = 0.5  # m beyond the two half widths, for an object to count as ahead in the lane
+STOP_LINE_DEPTH = 0.5  # m; the stop box is a thin line across the lane, as a red light's is
+STOP_LINE_CLEARANCE = 0.5  # m between the front bumper at rest and the line (so the ego never touches it)
+
+
+def unexplained_stops(ego_states: EgoStates, vehicle: VehicleParameters, tracks) -> list[dict]:
+    """The human's stops of at least `MIN_STOP_TICKS` with no recorded object within `LEAD_GAP` ahead
+    of its front bumper when it comes to rest: ``[{"start_tick", "end_tick", "box": [x, y, heading,
+    length, width]}]`` (ticks of the log, end exclusive; the box a stop line `STOP_LINE_CLEARANCE` ahead
+    of the front bumper at rest, across the ego's width plus a lane margin)."""
+    standing = np.abs(ego_states.vx) < STOP_SPEED
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], standing.astype(np.int8), [0]])))
+    poses = ego_states.poses
+    stops = []
+    for start, end in zip(edges[0::2], edges[1::2], strict=True):
+        if end - start < MIN_STOP_TICKS:
+            continue
+        x, y, heading = poses[start]
+        front = vehicle.front_length  # rear axle -> front bumper
+        if _lead_within(tracks, int(start), np.array([x, y]), heading, front, vehicle.half_width):
+            continue
+        ahead = front + STOP_LINE_CLEARANCE + STOP_LINE_DEPTH / 2
+        box = [
+            float(x + ahead * np.cos(heading)),
+            float(y + ahead * np.sin(heading)),
+            float(heading),
+            STOP_LINE_DEPTH,
+            float(vehicle.width + 2 * LEAD_LATERAL_MARGIN),
+        ]
+        stops.append({"start_tick": int(start), "end_tick": int(end), "box": box})
+    return stops
+
+
+def _lead_within(tracks, tick: int, rear_axle: np.ndarray, heading: float, front: float, half_width: float):
+    """Whether a recorded object's box centre lies ahead of the ego at ``tick`` with its near end within
+    `LEAD_GAP` of the front bumper and laterally inside the ego's corridor."""
+    valid = tracks.valid[tick]
+    if not valid.any():
+        return False
+    offset = np.stack([tracks.x[tick, valid] - rear_axle[0], tracks.y[tick, valid] - rear_axle[1]], axis=1)
+    along, across = rotate_vectors(offset, -heading).T
+    half_extent = np.maximum(tracks.length[tick, valid], tracks.width[tick, valid]) / 2
+    ahead = (along > front) & (along - half_extent - front < LEAD_GAP)
+    beside = np.abs(across) < half_width + tracks.width[tick, valid] / 2 + LEAD_LATERAL_MARGIN
+    return bool((ahead & beside).any())
 
 
 # Reasons a token is dropped (counted in `ImportedLog.dropped`).

@@ -15,6 +15,7 @@ from navsim_lite.errors import SceneLogError
 from navsim_lite.geometry.polygons import points_in_polygon, ring_area
 from navsim_lite.geometry.polylines import vertex_normals
 from navsim_lite.geometry.se2 import wrap_angle
+from navsim_lite.planning.forecasts import UNEXPLAINED_STOPS
 from navsim_lite.scene import (
     TICK_US,
     Lane,
@@ -37,6 +38,7 @@ from navsim_lite.scenes.importers.convert import (
     motion_from_positions,
     route_of,
     safe_log_name,
+    unexplained_stops,
     vehicle_of_size,
 )
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections
@@ -143,12 +145,13 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
     matched = index.match_lanes(centres)
     route = route_of(index, centres, matched)
     others = sorted(key for key in tracks if key != sdc_id)
+    log_tracks = _tracks(source, tracks, states, others, window)
     log = Log(
         name=safe_log_name(metadata.get("dataset", "scenarionet"), scene_id),
         timestamps_us=np.arange(window.start, window.stop, dtype=np.int64) * TICK_US,
         map=map_,
         ego=ego_states,
-        tracks=_tracks(source, tracks, states, others, window),
+        tracks=log_tracks,
         traffic_lights=TrafficLights.empty(window.stop - window.start),
         route_roadblock_ids=route.roadblock_ids,
         driving_command=driving_commands(ego_states.poses, route),
@@ -162,6 +165,7 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
                 "map": str(metadata.get("map", "")),
                 "scenario_id": scene_id,
                 "ego_size": "recorded box (length and width swapped back)",
+                UNEXPLAINED_STOPS: unexplained_stops(ego_states, vehicle, log_tracks),
             },
         ),
         vehicle=vehicle,
