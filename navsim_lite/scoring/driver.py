@@ -50,7 +50,7 @@ def score_states(
     reasons: list[str | None] | None = None,
     previous_states: np.ndarray | None = None,
     human: dict[str, float] | None = None,
-    vehicle: VehicleParameters = PACIFICA,
+    vehicle: VehicleParameters | None = None,
     explain: bool = True,
 ) -> ScoreResult:
     """Score simulated states ``(P, 41, 11)`` in ``scene``.
@@ -58,14 +58,15 @@ def score_states(
     ``semantics``: "batch" normalises EP by the best masked progress of all proposals; "candidate" by
     the larger of each proposal's and row ``reference_index``'s. ``version``: "v1" (PDMS) or "v2" (EPDMS;
     ``previous_states`` give EC, ``human`` the human-filter row). Rows with ``valid`` False score 0.
-    ``explain=False`` skips the per-row explanations (vocabulary scoring of thousands of plans)."""
+    ``explain=False`` skips the per-row explanations (vocabulary scoring of thousands of plans).
+    ``vehicle``: the ego box scored (default: the scene's, `ScoringScene.vehicle`)."""
     states = np.asarray(states, dtype=np.float64)
     if states.ndim != 3:
         raise InputError(f"states: expected shape (P, T, {NUM_STATES}), got {states.shape}")
     rows = np.zeros(len(states), dtype=np.int64)
     return score_rows(
         scene_pack(scene), states, rows, np.array([reference_index]), semantics, version, valid, reasons,
-        previous_states, human, vehicle, explain,
+        previous_states, human, scene.vehicle if vehicle is None else vehicle, explain,
     )  # fmt: skip
 
 
@@ -227,6 +228,14 @@ def score_plans(
     return agents
 
 
+def _common_vehicle(scenes: list[ScoringScene]) -> VehicleParameters:
+    """The one ego box of a batch of scenes (the batch scores every row with one box)."""
+    vehicles = {scene.vehicle for scene in scenes}
+    if len(vehicles) > 1:
+        raise InputError("score_scenes: the scenes score different ego boxes; score them in separate calls")
+    return vehicles.pop() if vehicles else PACIFICA
+
+
 def score_scenes(
     scenes: list[ScoringScene],
     agent_plans_local: list,
@@ -288,7 +297,7 @@ def score_scenes(
     pack = ScenePack.concatenate([scene_pack(scene) for scene in scenes])
     result = score_rows(
         pack, states, row_scene, np.array(reference_rows), semantics, version, np.array(valid), reasons, None,
-        None, PACIFICA, explain,
+        None, _common_vehicle(scenes), explain,
     )  # fmt: skip
     # each scene's rows: its reference, then its agents
     blocks = result.split(

@@ -16,6 +16,7 @@ from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import ego_box
 from navsim_lite.geometry.se2 import wrap_angle
 from navsim_lite.scene.map import Map, MapLayer, Polygon
+from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
 
 MAP_RADIUS = 100.0  # m: half-size of the map crop around the ego centre (NAVSIM's map and object radius)
 
@@ -135,6 +136,10 @@ class ScoringScene:
     observations: Observations
     red_light_lane_ids: list[frozenset[str]] | None = None  # per 10 Hz step (v2 TLC)
     human_history: HumanHistory | None = None  # v2 HC
+    # The box the scorer checks (DAC, NC, TTC): the log's ego (`Log.vehicle`), which is NAVSIM's
+    # Pacifica for synthetic and OpenScene logs and for every parity case, and the recorded car's own
+    # box for the CommonRoad and ScenarioNet imports (their log metadata says so, ``scored_ego_box``).
+    vehicle: VehicleParameters = PACIFICA
 
     def __getstate__(self):
         # The scorer caches its packed arrays on the scene (`navsim_lite.scoring.pack`); they are not content.
@@ -216,4 +221,5 @@ def build_scoring_scene(scene, route_lane_ids, centerline_poses: np.ndarray, obj
             velocities=objects.velocities,
             present=objects.present,
         ),
+        vehicle=scene.vehicle,
     )

@@ -400,7 +400,8 @@ def _ego_log(
                 "benchmark_id": scenario.benchmark_id,
                 "recording": scenario.source,
                 "ego_obstacle_id": ego.id,
-                "ego_size": "recorded box",
+                # the box the scorer checks (`ScoringScene.vehicle`): the recorded car's, not the Pacifica
+                "scored_ego_box": f"recorded {vehicle.length:.2f} x {vehicle.width:.2f} m (CommonRoad shape)",
                 UNEXPLAINED_STOPS: unexplained_stops(ego_states, vehicle, tracks),
             },
         ),

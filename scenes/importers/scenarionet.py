@@ -164,7 +164,9 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
                 "dataset": str(metadata.get("dataset", "")),
                 "map": str(metadata.get("map", "")),
                 "scenario_id": scene_id,
-                "ego_size": "recorded box (length and width swapped back)",
+                # the box the scorer checks (`ScoringScene.vehicle`): the recorded ego's, not the Pacifica
+                "scored_ego_box": f"recorded {vehicle.length:.2f} x {vehicle.width:.2f} m "
+                "(length and width swapped back)",
                 UNEXPLAINED_STOPS: unexplained_stops(ego_states, vehicle, log_tracks),
             },
         ),

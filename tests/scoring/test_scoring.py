@@ -192,3 +192,17 @@ def test_scenes_pickle_without_the_scorer_caches(load_case):
     restored = pickle.loads(pickle.dumps(scene))
     assert not hasattr(restored, "_scoring_pack") and restored.map._index is None
     assert score_plans(restored, plan[None], 0.5, reference).score.tolist() == before.tolist()
+
+
+def test_the_scene_s_ego_box_is_the_one_scored(load_case):
+    """Parity cases score NAVSIM's Pacifica; a scene that carries another box (a recorded car's) is
+    scored with that box: a bus-wide ego on the same lane leaves the drivable area."""
+    from dataclasses import replace
+
+    _, scene, plan, reference = _setup(load_case, "s02_follow_lane_slower")
+    assert scene.vehicle == PACIFICA
+    assert score_plans(scene, plan[None], 0.5, reference).drivable_area_compliance[0] == 1.0
+    wide = replace(scene, vehicle=replace(PACIFICA, width=8.0))
+    assert score_plans(wide, plan[None], 0.5, reference).drivable_area_compliance[0] == 0.0
+    with pytest.raises(InputError, match="different ego boxes"):
+        score_scenes([scene, wide], [plan[None], plan[None]], [reference, reference])
