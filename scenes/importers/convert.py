@@ -375,13 +375,17 @@ LEAD_GAP = 8.0  # m from the ego's front bumper: an object this close ahead expl
 LEAD_LATERAL_MARGIN = 0.5  # m beyond the two half widths, for an object to count as ahead in the lane
 STOP_LINE_DEPTH = 0.5  # m; the stop box is a thin line across the lane, as a red light's is
 STOP_LINE_CLEARANCE = 0.5  # m between the front bumper at rest and the line (so the ego never touches it)
+# m across, centred on the human: a signal stops the whole approach, and PDM-Closed drives the route lane's
+# centreline, which can lie a lane beside the recorded car (nuScenes scene-0757: 2.4 m), so a line only
+# as wide as the car would miss it
+STOP_LINE_WIDTH = 7.0
 
 
 def unexplained_stops(ego_states: EgoStates, vehicle: VehicleParameters, tracks) -> list[dict]:
     """The human's stops of at least `MIN_STOP_TICKS` with no recorded object within `LEAD_GAP` ahead
     of its front bumper when it comes to rest: ``[{"start_tick", "end_tick", "box": [x, y, heading,
     length, width]}]`` (ticks of the log, end exclusive; the box a stop line `STOP_LINE_CLEARANCE` ahead
-    of the front bumper at rest, across the ego's width plus a lane margin)."""
+    of the front bumper at rest, `STOP_LINE_WIDTH` across)."""
     standing = np.abs(ego_states.vx) < STOP_SPEED
     edges = np.flatnonzero(np.diff(np.concatenate([[0], standing.astype(np.int8), [0]])))
     poses = ego_states.poses
@@ -399,7 +403,7 @@ def unexplained_stops(ego_states: EgoStates, vehicle: VehicleParameters, tracks)
             float(y + ahead * np.sin(heading)),
             float(heading),
             STOP_LINE_DEPTH,
-            float(vehicle.width + 2 * LEAD_LATERAL_MARGIN),
+            STOP_LINE_WIDTH,
         ]
         stops.append({"start_tick": int(start), "end_tick": int(end), "box": box})
     return stops

@@ -16,6 +16,7 @@ from navsim_lite.scenes.importers.convert import (
     LEAD_GAP,
     MIN_STOP_TICKS,
     STOP_LINE_CLEARANCE,
+    STOP_LINE_WIDTH,
     motion_from_positions,
     smooth_positions,
     unexplained_stops,
@@ -95,7 +96,7 @@ def test_a_stop_with_nothing_ahead_is_a_stop_line_ahead_of_the_bumper():
     x, y, heading, depth, width = stop["box"]
     bumper = ego.x[30] + PACIFICA.front_length
     assert x - depth / 2 == pytest.approx(bumper + STOP_LINE_CLEARANCE) and y == 0.0 and heading == 0.0
-    assert width > PACIFICA.width
+    assert width == STOP_LINE_WIDTH
 
 
 def test_a_stop_behind_a_recorded_car_or_a_short_dip_is_not_a_stop_line():
