@@ -130,3 +130,53 @@ def test_pdm_closed_sees_the_stops_that_are_ahead_in_time_and_space():
     assert len(recorded_stop_boxes(_scene(30, [line], window_start=-60))) == 0  # starts after the window
     assert len(recorded_stop_boxes(_scene(70, [line], pose=(17.0, 0.0, 0.0)))) == 0  # the ego stands on it
     assert len(recorded_stop_boxes(_scene(30, None))) == 0  # synthetic and parity logs have none
+
+
+def _joint_xml(gap: float) -> str:
+    """Two lanelets in sequence, the second starting ``gap`` metres after the first ends (0: they share
+    the joint edge, as every joint of the NGSIM maps does), and a car driving across the joint."""
+
+    def bound(y, x0, x1):
+        return "".join(f"<point><x>{x}</x><y>{y}</y></point>" for x in (x0, (x0 + x1) / 2, x1))
+
+    def lanelet(lid, x0, x1, link):
+        return (
+            f'<lanelet id="{lid}"><leftBound>{bound(3.2, x0, x1)}</leftBound>'
+            f"<rightBound>{bound(0.0, x0, x1)}</rightBound>{link}</lanelet>"
+        )
+
+    states = "".join(
+        f"<state><position><point><x>{10 + 0.8 * i:.2f}</x><y>1.6</y></point></position>"
+        f"<orientation><exact>0.0</exact></orientation><time><exact>{i}</exact></time></state>"
+        for i in range(1, 80)
+    )
+    return (
+        '<?xml version="1.0" encoding="utf-8"?><commonRoad benchmarkID="TEST_Joint-1_1_T-1" '
+        'commonRoadVersion="2018b" timeStepSize="0.1" source="test">'
+        + lanelet(1, 0.0, 40.0, '<successor ref="2"/>')
+        + lanelet(2, 40.0 + gap, 120.0, '<predecessor ref="1"/>')
+        + '<obstacle id="10"><role>dynamic</role><type>car</type><shape><rectangle><length>4.5</length>'
+        "<width>1.8</width></rectangle></shape><initialState><position><point><x>10</x><y>1.6</y></point>"
+        "</position><orientation><exact>0.0</exact></orientation><time><exact>0</exact></time></initialState>"
+        f"<trajectory>{states}</trajectory></obstacle></commonRoad>"
+    )
+
+
+@pytest.mark.parametrize(("gap", "expected_dac"), [(0.0, 1.0), (0.3, 0.0)])
+def test_a_lanelet_joint_is_drivable_and_a_gap_at_it_is_not_hidden(tmp_path, gap, expected_dac):
+    """The human drives across the joint of two lanelets at x = 40 m. Where they share the joint edge
+    the union has no crack there (the scorer's DAC passes); a real gap in the map stays a gap (the import
+    does not widen the drivable area to cover it)."""
+    from navsim_lite.cache.scene import scoring_scene_from_scene
+    from navsim_lite.scene import Scene
+    from navsim_lite.scoring import score_plans
+
+    path = tmp_path / "joint.xml"
+    path.write_text(_joint_xml(gap))
+    [item] = import_file("commonroad", path)
+    crossing = next(t for t in item.log.tokens() if 15 < int(t.rsplit(".", 1)[1]) < 30)
+    scene = Scene.from_log(item.log, crossing)
+    scoring_scene = scoring_scene_from_scene(scene)
+    plan = scene.future_trajectory(8, 0.5)
+    result = score_plans(scoring_scene, plan[None], 0.5, semantics="batch")
+    assert result.drivable_area_compliance[0] == expected_dac
