@@ -115,7 +115,7 @@ def build_entry(scene: Scene, profile: str = "navsim-v1.1") -> CacheEntry:
     from navsim_lite.cache.scene import scoring_scene_from_scene
     from navsim_lite.planning.pdm_closed import plan_scene
 
-    plan = plan_scene(scene, profile)
+    plan = plan_scene(scene, profile, recorded_stops=True)  # the reference knows where the human waits
     return CacheEntry(
         token=scene.token,
         key=entry_key(scene, profile),

@@ -119,9 +119,15 @@ def _braking_poses(path: Path, start: float, speed: float, decel: float) -> np.n
 
 
 def plan_scene(
-    scene: Scene, profile: str = "navsim-v1.1", config: PDMClosedConfig | None = None
+    scene: Scene,
+    profile: str = "navsim-v1.1",
+    config: PDMClosedConfig | None = None,
+    recorded_stops: bool = False,
 ) -> PDMClosedPlan:
-    """Plan one scene with PDM-Closed; see the module docstring for the profiles."""
+    """Plan one scene with PDM-Closed; see the module docstring for the profiles. ``recorded_stops``
+    (the metric cache's EP reference only): also stop at the log's stop lines where the recorded human
+    waits with nothing recorded ahead (`recorded_stop_boxes`); they come from the human's future, so an
+    agent planning with PDM-Closed never sees them."""
     check_profile(profile)
     config = config or PDMClosedConfig()
     context = planner_context(scene, config)
@@ -138,7 +144,10 @@ def plan_scene(
         params=config.idm,
         vehicle=scene.vehicle,
         stop_boxes=np.concatenate(
-            [red_light_stops(scene, context.route.lane_ids), recorded_stop_boxes(scene)]
+            [
+                red_light_stops(scene, context.route.lane_ids),
+                recorded_stop_boxes(scene) if recorded_stops else np.zeros((0, 5)),
+            ]
         ),
     )
     _, result = simulate_and_score(scene, context, rollout.poses[:, : PROPOSAL_STEPS + 1], profile)

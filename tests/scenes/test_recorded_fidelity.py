@@ -132,9 +132,11 @@ def test_pdm_closed_sees_the_stops_that_are_ahead_in_time_and_space():
     assert len(recorded_stop_boxes(_scene(30, None))) == 0  # synthetic and parity logs have none
 
 
-def _joint_xml(gap: float) -> str:
+def _joint_xml(gap: float, xs=None) -> str:
     """Two lanelets in sequence, the second starting ``gap`` metres after the first ends (0: they share
-    the joint edge, as every joint of the NGSIM maps does), and a car driving across the joint."""
+    the joint edge, as every joint of the NGSIM maps does), and a car driving along them (at 8 m/s from
+    x = 10 m unless its positions ``xs`` are given)."""
+    xs = 10 + 0.8 * np.arange(80) if xs is None else xs
 
     def bound(y, x0, x1):
         return "".join(f"<point><x>{x}</x><y>{y}</y></point>" for x in (x0, (x0 + x1) / 2, x1))
@@ -146,9 +148,9 @@ def _joint_xml(gap: float) -> str:
         )
 
     states = "".join(
-        f"<state><position><point><x>{10 + 0.8 * i:.2f}</x><y>1.6</y></point></position>"
+        f"<state><position><point><x>{xs[i]:.3f}</x><y>1.6</y></point></position>"
         f"<orientation><exact>0.0</exact></orientation><time><exact>{i}</exact></time></state>"
-        for i in range(1, 80)
+        for i in range(1, len(xs))
     )
     return (
         '<?xml version="1.0" encoding="utf-8"?><commonRoad benchmarkID="TEST_Joint-1_1_T-1" '
@@ -156,7 +158,7 @@ def _joint_xml(gap: float) -> str:
         + lanelet(1, 0.0, 40.0, '<successor ref="2"/>')
         + lanelet(2, 40.0 + gap, 120.0, '<predecessor ref="1"/>')
         + '<obstacle id="10"><role>dynamic</role><type>car</type><shape><rectangle><length>4.5</length>'
-        "<width>1.8</width></rectangle></shape><initialState><position><point><x>10</x><y>1.6</y></point>"
+        f"<width>1.8</width></rectangle></shape><initialState><position><point><x>{xs[0]}</x><y>1.6</y></point>"
         "</position><orientation><exact>0.0</exact></orientation><time><exact>0</exact></time></initialState>"
         f"<trajectory>{states}</trajectory></obstacle></commonRoad>"
     )
@@ -180,3 +182,25 @@ def test_a_lanelet_joint_is_drivable_and_a_gap_at_it_is_not_hidden(tmp_path, gap
     plan = scene.future_trajectory(8, 0.5)
     result = score_plans(scoring_scene, plan[None], 0.5, semantics="batch")
     assert result.drivable_area_compliance[0] == expected_dac
+
+
+def test_the_reference_stops_where_the_human_waits_but_an_agent_does_not_see_it(tmp_path):
+    """A car brakes from 8 m/s to a stop on an empty road and waits (a red light NGSIM does not record):
+    the metric cache's PDM-Closed reference stops at its stop line, the PDM-Closed agent drives on."""
+    from navsim_lite.planning.pdm_closed import plan_scene
+    from navsim_lite.scene import Scene
+
+    t = np.arange(100) * 0.1
+    braking = np.clip(t - 2.0, 0.0, 4.0)  # 2 s at 8 m/s, then 4 s at -2 m/s^2, then standing
+    xs = 10 + 8.0 * np.minimum(t, 2.0) + 8.0 * braking - braking**2  # stands at x = 42 m from 6 s
+    path = tmp_path / "stop.xml"
+    path.write_text(_joint_xml(0.0, xs))
+    [item] = import_file("commonroad", path)
+    [stop] = item.log.metadata.extra[UNEXPLAINED_STOPS]
+    scene = Scene.from_log(item.log, f"{item.log.name}.0020")  # 2 s in: about to brake
+    line_x = stop["box"][0] - stop["box"][3] / 2
+    front = item.log.vehicle.front_length
+    reference = plan_scene(scene, recorded_stops=True).trajectory
+    assert reference[:, 0].max() + front < line_x  # stays behind the line for the whole horizon
+    agent = plan_scene(scene).trajectory
+    assert agent[:, 0].max() + front > line_x + 5.0
