@@ -382,21 +382,27 @@ STOP_LINE_WIDTH = 7.0
 
 
 def unexplained_stops(ego_states: EgoStates, vehicle: VehicleParameters, tracks) -> list[dict]:
-    """The human's stops of at least `MIN_STOP_TICKS` with no recorded object within `LEAD_GAP` ahead
-    of its front bumper when it comes to rest: ``[{"start_tick", "end_tick", "box": [x, y, heading,
-    length, width]}]`` (ticks of the log, end exclusive; the box a stop line `STOP_LINE_CLEARANCE` ahead
-    of the front bumper at rest, `STOP_LINE_WIDTH` across)."""
+    """The human's stops (standing for at least `MIN_STOP_TICKS`) during which, for at least
+    `MIN_STOP_TICKS` ticks, no recorded object is within `LEAD_GAP` ahead of its front bumper (waiting
+    at a line after the car ahead has left counts; queueing behind a car that stays does not):
+    ``[{"start_tick", "end_tick", "box": [x, y, heading, length, width]}]`` (ticks of the log, end
+    exclusive; the box a stop line `STOP_LINE_CLEARANCE` ahead of the front bumper where the human
+    stands last, so creeping up to the line does not touch it, `STOP_LINE_WIDTH` across)."""
     standing = np.abs(ego_states.vx) < STOP_SPEED
     edges = np.flatnonzero(np.diff(np.concatenate([[0], standing.astype(np.int8), [0]])))
     poses = ego_states.poses
+    front = vehicle.front_length  # rear axle -> front bumper
     stops = []
     for start, end in zip(edges[0::2], edges[1::2], strict=True):
         if end - start < MIN_STOP_TICKS:
             continue
-        x, y, heading = poses[start]
-        front = vehicle.front_length  # rear axle -> front bumper
-        if _lead_within(tracks, int(start), np.array([x, y]), heading, front, vehicle.half_width):
+        unexplained = sum(
+            not _lead_within(tracks, tick, poses[tick, :2], poses[tick, 2], front, vehicle.half_width)
+            for tick in range(start, end)
+        )
+        if unexplained < MIN_STOP_TICKS:
             continue
+        x, y, heading = poses[end - 1]
         ahead = front + STOP_LINE_CLEARANCE + STOP_LINE_DEPTH / 2
         box = [
             float(x + ahead * np.cos(heading)),

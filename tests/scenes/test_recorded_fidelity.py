@@ -104,6 +104,9 @@ def test_a_stop_behind_a_recorded_car_or_a_short_dip_is_not_a_stop_line():
     bumper = ego.x[30] + PACIFICA.front_length
     queue = _car_at(80, bumper + LEAD_GAP - 1.0 + 2.25)  # its rear 7 m ahead: the ego queues behind it
     assert unexplained_stops(ego, PACIFICA, queue) == []
+    leaving = _car_at(80, bumper + 3.0)
+    leaving.valid[45:] = False  # the car ahead drives off at 4.5 s; the human waits on (a red light)
+    assert len(unexplained_stops(ego, PACIFICA, leaving)) == 1
     beside = _car_at(80, bumper + 3.0, y=3.5)  # in the next lane: explains nothing
     assert len(unexplained_stops(ego, PACIFICA, beside)) == 1
     short = _stopping_ego(ticks=30 + MIN_STOP_TICKS - 1, stop_at=30)
