@@ -18,7 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from navsim_lite.geometry.polylines import Path
-from navsim_lite.planning.forecasts import ObjectFrames, constant_velocity_forecast, red_light_stops
+from navsim_lite.planning.forecasts import (
+    ObjectFrames,
+    constant_velocity_forecast,
+    recorded_stop_boxes,
+    red_light_stops,
+)
 from navsim_lite.planning.idm import IDMParameters, Rollout, rollout_proposals
 from navsim_lite.planning.route import Route, scene_route, speed_limit
 from navsim_lite.scene.map import Lane
@@ -114,9 +119,15 @@ def _braking_poses(path: Path, start: float, speed: float, decel: float) -> np.n
 
 
 def plan_scene(
-    scene: Scene, profile: str = "navsim-v1.1", config: PDMClosedConfig | None = None
+    scene: Scene,
+    profile: str = "navsim-v1.1",
+    config: PDMClosedConfig | None = None,
+    recorded_stops: bool = False,
 ) -> PDMClosedPlan:
-    """Plan one scene with PDM-Closed; see the module docstring for the profiles."""
+    """Plan one scene with PDM-Closed; see the module docstring for the profiles. ``recorded_stops``
+    (the metric cache's EP reference only): also stop at the log's stop lines where the recorded human
+    waits with nothing recorded ahead (`recorded_stop_boxes`); they come from the human's future, so an
+    agent planning with PDM-Closed never sees them."""
     check_profile(profile)
     config = config or PDMClosedConfig()
     context = planner_context(scene, config)
@@ -132,7 +143,12 @@ def plan_scene(
         phantom_first_leader=profile == "navsim-v1.1",
         params=config.idm,
         vehicle=scene.vehicle,
-        stop_boxes=red_light_stops(scene, context.route.lane_ids),
+        stop_boxes=np.concatenate(
+            [
+                red_light_stops(scene, context.route.lane_ids),
+                recorded_stop_boxes(scene) if recorded_stops else np.zeros((0, 5)),
+            ]
+        ),
     )
     _, result = simulate_and_score(scene, context, rollout.poses[:, : PROPOSAL_STEPS + 1], profile)
     scores = np.asarray(result.score, dtype=np.float64)
