@@ -3,8 +3,8 @@
 set -e
 R=results/eval
 ORDER="human pdm_closed_mpc pdm_closed diffe2e diffusiondrive transfuser ego_status_mlp constant_velocity"
-# the headline protocol trains 10 epochs (runs AGENT-sN-e10-test); the real splits were scored with
-# the 5-epoch checkpoints (AGENT-sN-SPLIT)
+# the headline protocol trains 10 epochs (runs AGENT-sN-e10-test); the real splits are scored with the
+# shipped checkpoints (AGENT-SPLIT)
 runs() {
   for a in $ORDER; do
     ls -d "$R/$a-$1" 2>/dev/null || true
