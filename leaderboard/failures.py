@@ -16,7 +16,8 @@ from typing import Any
 
 from navsim_lite.evaluation.results import SHORT_NAMES, SUB_SCORES, V2_SUB_SCORES, is_v2
 
-EXPLANATION_COLUMN = "explanation"
+EXPLANATION_COLUMN = "explanation"  # the real scorer's "term: text | term: text" column
+EXPLANATION_SEPARATOR = " | "
 # Object kinds as the explanations name them (upper case words): the id that follows one is dropped.
 _OBJECT_ID = re.compile(r"\b([A-Z][A-Z_]+) \S+(?= (?:within|at)\b)")
 _NUMBER = re.compile(r"-?\d+(?:\.\d+)?")
@@ -39,7 +40,7 @@ def source_of(token: str) -> str:
 def _explained_terms(explanation: str) -> dict[str, list[str]]:
     """``term -> [reason, ...]`` of an explanation cell ("term: text | term: text")."""
     out: dict[str, list[str]] = defaultdict(list)
-    for part in explanation.split(" | "):
+    for part in explanation.split(EXPLANATION_SEPARATOR):
         term, sep, text = part.partition(": ")
         if sep:
             out[term.strip()].append(reason_of(text))

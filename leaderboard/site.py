@@ -31,6 +31,7 @@ from navsim_lite.errors import InputError
 from navsim_lite.evaluation import results
 from navsim_lite.evaluation.results import SHORT_NAMES, SUB_SCORES, atomic_write_bytes, atomic_write_text
 from navsim_lite.leaderboard import plots
+from navsim_lite.leaderboard.failures import EXPLANATION_COLUMN, EXPLANATION_SEPARATOR
 from navsim_lite.leaderboard.report import (
     MODE_HEADERS,
     MODE_METRICS,
@@ -46,8 +47,6 @@ from navsim_lite.leaderboard.table import TABLE_METRICS, AgentRow, agent_rows, h
 DEFAULT_TOKEN_PAGES = 20
 WORST_TOKENS = 15
 HISTOGRAM_BINS = 10
-EXPLANATION_COLUMN = "explanation"  # the real scorer's "term: text | term: text" column
-EXPLANATION_SEPARATOR = " | "
 SCENE_LESS_NOTE = "scene not available: the plans are drawn without the map"
 
 SITE_STYLE = """

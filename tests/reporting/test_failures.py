@@ -3,20 +3,10 @@
 from __future__ import annotations
 
 from navsim_lite.cli import main
-from navsim_lite.evaluation.results import atomic_write_text, scores_csv
+from navsim_lite.evaluation.results import SUB_SCORES, atomic_write_text, scores_csv
 from navsim_lite.leaderboard.failures import failure_breakdown, reason_of, render_breakdown, source_of
 
-PERFECT = dict.fromkeys(
-    (
-        "no_at_fault_collisions",
-        "drivable_area_compliance",
-        "driving_direction_compliance",
-        "time_to_collision_within_bound",
-        "ego_progress",
-        "comfort",
-    ),
-    1.0,
-)
+PERFECT = dict.fromkeys(SUB_SCORES, 1.0)
 
 
 def _row(token: str, explanation: str = "", **scores: float) -> dict:
