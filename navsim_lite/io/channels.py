@@ -15,8 +15,10 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from navsim_lite.io.schemas import navsim_lite_scene_log_pb2 as pb
 
-# Bump the major version on any change that an older reader would misread.
-FORMAT_VERSION = "1.0"
+# Bump the major version on any change that an older reader would misread. 2.0: the file's times are the
+# log's timestamps plus the metadata's clock_origin_us (1.x: the timestamps themselves).
+FORMAT_VERSION = "2.0"
+READABLE_MAJOR_VERSIONS = ("1", "2")
 METADATA_NAME = "navsim_lite"  # name of the MCAP metadata record
 MCAP_PROFILE = "navsim-lite"  # the header's profile: what the channels and metadata follow (this module)
 MESSAGE_ENCODING = "protobuf"

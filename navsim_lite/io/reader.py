@@ -32,6 +32,7 @@ from navsim_lite.io.channels import (
     MAP_TOPIC,
     MESSAGE_ENCODING,
     METADATA_NAME,
+    READABLE_MAJOR_VERSIONS,
     SENSOR_CHANNELS,
     TICK_TOPICS,
     TRACKS_TOPIC,
@@ -80,6 +81,9 @@ METADATA_KEYS = (
     "licence",
     "extra",
 )
+CLOCK_ORIGIN_KEY = "clock_origin_us"  # since format 2.0; 1.x files' times are their timestamps (origin 0)
+# How a log is stored, not what it says: left out of `LogFile.content_digest`
+NOT_CONTENT_KEYS = frozenset({"format_version", CLOCK_ORIGIN_KEY})
 INT8_RANGE = (-128, 127)
 
 
@@ -98,6 +102,7 @@ class LogFileMetadata(LogMetadata):
             seed=self.seed,
             licence=self.licence,
             extra=self.extra,
+            clock_origin_us=self.clock_origin_us,
         )
 
 
@@ -184,14 +189,16 @@ class LogFile:
 
     def _messages(self, topics, start_us: int | None = None, end_us: int | None = None):
         """(topic, log_time_ns, data) of ``topics`` with ``start_us <= time <= end_us``, in file order
-        (callers order by the tick inside each message, which is cheaper than MCAP's log-time merge)."""
-        start_ns = None if start_us is None else int(start_us) * 1000
-        end_ns = None if end_us is None else int(end_us) * 1000
+        (callers order by the tick inside each message, which is cheaper than MCAP's log-time merge).
+        Times here are the log's (its timestamps), the file's less the clock origin."""
+        clock_ns = self.metadata.clock_origin_us * 1000
+        start_ns = None if start_us is None else int(start_us) * 1000 + clock_ns
+        end_ns = None if end_us is None else int(end_us) * 1000 + clock_ns
         with self._mcap_errors(f"channels {', '.join(topics)}"):
             for _, channel, message in self._reader.iter_messages(
                 topics=topics, starting_at=start_ns, ending_at=end_ns, log_time_order=False
             ):
-                yield channel.topic, message.log_time, message.data
+                yield channel.topic, message.log_time - clock_ns, message.data
 
     def _decode(self, topic: str, message_class, data: bytes, where: str):
         try:
@@ -227,11 +234,17 @@ class LogFile:
 
     def content_digest(self) -> str:
         """BLAKE2b (32 hex digits) of what the log says: its metadata record and every scene message
-        (topic, time, payload) in file order. Not the file's bytes, so that the compressor's build, the
-        chunking, the MCAP library's version and rendered sensor channels leave it unchanged."""
+        (topic, log time, payload) in file order. Not the file's bytes, so that the compressor's build, the
+        chunking, the MCAP library's version and rendered sensor channels leave it unchanged; nor the format
+        version and the clock origin (`NOT_CONTENT_KEYS`), which say how the scene is stored and where in
+        calendar time it is placed, not what happens in it."""
         digest = hashlib.blake2b(digest_size=16)
         with self._mcap_errors("metadata"):
-            records = [r.metadata for r in self._reader.iter_metadata() if r.name == METADATA_NAME]
+            records = [
+                {key: value for key, value in r.metadata.items() if key not in NOT_CONTENT_KEYS}
+                for r in self._reader.iter_metadata()
+                if r.name == METADATA_NAME
+            ]
         digest.update(json.dumps(records, sort_keys=True).encode())
         for topic, time_ns, data in self._messages(list(DATA_CHANNELS)):
             digest.update(f"\n{topic} {time_ns} {len(data)}\n".encode())
@@ -250,7 +263,7 @@ class LogFile:
             if key not in values:
                 raise SceneLogError(self.source, f"metadata {key}", "missing")
         version = values["format_version"]
-        if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
+        if version.split(".")[0] not in READABLE_MAJOR_VERSIONS:
             raise SceneLogError(
                 self.source,
                 "metadata format_version",
@@ -268,6 +281,11 @@ class LogFile:
             raise SceneLogError(self.source, "metadata extra", f"not JSON: {error}") from None
         if not isinstance(extra, dict):
             raise SceneLogError(self.source, "metadata extra", "is not a JSON object")
+        clock_origin = values.get(CLOCK_ORIGIN_KEY, "0")
+        if not clock_origin.isdigit():
+            raise SceneLogError(
+                self.source, f"metadata {CLOCK_ORIGIN_KEY}", f"{clock_origin!r} is not a non-negative integer"
+            )
         return LogFileMetadata(
             source=values["source"],
             generator=values["generator"],
@@ -275,6 +293,7 @@ class LogFile:
             seed=seed,
             licence=values["licence"],
             extra=extra,
+            clock_origin_us=int(clock_origin),
             log_name=values["log_name"],
             format_version=version,
         )

@@ -1,5 +1,9 @@
 """`write_log`: one `Log` -> one chunk-indexed, zstd-compressed, protobuf-encoded .mcap file.
 
+Times: MCAP log times (and the stamps in Foxglove's messages) are the log's timestamps plus its
+``clock_origin_us`` (the recording's own clock where its source has one, else a fixed date), so that a
+player shows a date rather than 1970; the reader subtracts it again.
+
 Layout: the metadata record, then at the first tick the header, the semantic map and its Foxglove view,
 then per tick (in time order) the ego transform, ego state, track states, traffic-light states and track
 boxes, with sensor messages merged in by time. Chunks are small so that a reader of one scene
@@ -68,6 +72,7 @@ def metadata_record(log: Log, source: str) -> dict[str, str]:
         "seed": "" if meta.seed is None else str(int(meta.seed)),
         "licence": meta.licence,
         "extra": _extra_json(meta.extra, source),
+        "clock_origin_us": str(int(meta.clock_origin_us)),
     }
 
 
@@ -91,17 +96,18 @@ def header_message(log: Log) -> pb.LogHeader:
 
 
 def _tick_messages(log: Log) -> Iterator[tuple[int, str, Any]]:
-    """(time_us, topic, message) of the log, in time order."""
+    """(time_us, topic, message) of the log, in time order (log time; the views carry wall-clock stamps)."""
+    clock = int(log.metadata.clock_origin_us)
     t0 = int(log.timestamps_us[0])
     yield t0, HEADER_TOPIC, header_message(log)
     yield t0, MAP_TOPIC, codec.map_to_proto(log.map)
-    yield t0, MAP_VIEW_TOPIC, foxglove_view.map_scene(log.map, t0)
+    yield t0, MAP_VIEW_TOPIC, foxglove_view.map_scene(log.map, clock + t0)
     ego, tracks = log.ego, log.tracks
     for tick, time_us in enumerate(log.timestamps_us.tolist()):
         yield (
             time_us,
             EGO_POSE_TOPIC,
-            foxglove_view.ego_transform(time_us, ego.x[tick], ego.y[tick], ego.heading[tick]),
+            foxglove_view.ego_transform(clock + time_us, ego.x[tick], ego.y[tick], ego.heading[tick]),
         )
         ego_values = {name: float(getattr(ego, name)[tick]) for name in EGO_FIELDS}
         yield time_us, EGO_TOPIC, codec.ego_to_proto(tick, ego_values, int(log.driving_command[tick]))
@@ -116,7 +122,7 @@ def _tick_messages(log: Log) -> Iterator[tuple[int, str, Any]]:
             time_us,
             BOXES_VIEW_TOPIC,
             foxglove_view.boxes_scene(
-                time_us, tracks.tokens, tracks.types, columns, tracks.valid[tick], log.vehicle
+                clock + time_us, tracks.tokens, tracks.types, columns, tracks.valid[tick], log.vehicle
             ),
         )
 
@@ -160,11 +166,13 @@ def write_log(log: Log, path: str | os.PathLike, sensors: Iterable[SensorMessage
     """
     path = Path(path)
     log.validate(str(path))
-    if log.timestamps_us[0] < 0:
+    first_time_us = int(log.timestamps_us[0]) + int(log.metadata.clock_origin_us)
+    if first_time_us < 0:
         raise SceneLogError(
             str(path),
             "timestamps_us",
-            f"negative timestamp {int(log.timestamps_us[0])} (MCAP times are unsigned)",
+            f"timestamp {int(log.timestamps_us[0])} + clock origin {int(log.metadata.clock_origin_us)} is"
+            " negative (MCAP times are unsigned)",
         )
     with atomic_write(path) as stream:
         _write(log, stream, sensors or (), str(path))
@@ -189,8 +197,9 @@ def _write(log: Log, stream, sensors: Iterable[SensorMessage], source: str) -> N
     sequence: dict[str, int] = {}
     # Stable merge: log messages before sensor messages of the same time.
     merged = heapq.merge(_tick_messages(log), _sensor_messages(sensors, source), key=lambda item: item[0])
+    clock = int(log.metadata.clock_origin_us)
     for time_us, topic, message in merged:
-        time_ns = time_us * 1000
+        time_ns = (clock + time_us) * 1000
         sequence[topic] = sequence.get(topic, -1) + 1
         writer.add_message(
             channel_id=channel_ids[topic],

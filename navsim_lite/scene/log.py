@@ -20,6 +20,9 @@ NUM_FUTURE_FRAMES = 10  # 5 s of future
 HISTORY_TICKS = (NUM_HISTORY_FRAMES - 1) * FRAME_STRIDE  # 15
 FUTURE_TICKS = NUM_FUTURE_FRAMES * FRAME_STRIDE  # 50
 TOKEN_SEPARATOR = "."
+# Wall-clock time (Unix us) of timestamp 0 for logs whose source has no clock of its own (synthetic towns,
+# CommonRoad and ScenarioNet files): 2026-01-01T00:00:00Z, so that Foxglove shows a date, not 1970.
+DEFAULT_CLOCK_ORIGIN_US = 1_767_225_600 * 1_000_000
 
 
 def make_token(log_name: str, tick: int) -> str:
@@ -45,6 +48,9 @@ class LogMetadata:
     seed: int | None = None
     licence: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    # The MCAP file's times are timestamps_us + clock_origin_us: 0 where timestamps_us already are Unix
+    # times (OpenScene). Not part of the scene: content digests and caches ignore it.
+    clock_origin_us: int = DEFAULT_CLOCK_ORIGIN_US
 
 
 @dataclass(eq=False)

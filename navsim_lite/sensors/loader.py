@@ -71,14 +71,17 @@ def render_sensor_messages(
     for tick in ticks:
         frame = renderer.render(tick)
         time_us = frame.timestamp_us
-        messages.append(SensorMessage(CAMERA_TOPIC, time_us, camera_to_message(frame.camera.image, time_us)))
-        messages.append(SensorMessage(LIDAR_TOPIC, time_us, lidar_to_message(frame.lidar, time_us)))
+        stamp_us = (
+            log.metadata.clock_origin_us + time_us
+        )  # Foxglove's stamps are wall-clock, as the file's times
+        messages.append(SensorMessage(CAMERA_TOPIC, time_us, camera_to_message(frame.camera.image, stamp_us)))
+        messages.append(SensorMessage(LIDAR_TOPIC, time_us, lidar_to_message(frame.lidar, stamp_us)))
         # with every image, so that Foxglove can place it from any point of the log it starts playing at
         messages.append(
-            SensorMessage(CAMERA_CALIBRATION_TOPIC, time_us, camera_calibration_message(camera, time_us))
+            SensorMessage(CAMERA_CALIBRATION_TOPIC, time_us, camera_calibration_message(camera, stamp_us))
         )
         messages.append(
-            SensorMessage(SENSOR_TRANSFORMS_TOPIC, time_us, camera_transform_message(camera, time_us))
+            SensorMessage(SENSOR_TRANSFORMS_TOPIC, time_us, camera_transform_message(camera, stamp_us))
         )
     return messages
 

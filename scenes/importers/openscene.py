@@ -157,6 +157,7 @@ def import_file(path: str | Path, max_egos: int | None = None) -> list[ImportedL
         metadata=LogMetadata(
             source="openscene",
             generator="NAVSIM/OpenScene log pickle",
+            clock_origin_us=0,  # its timestamps are Unix times already
             extra={
                 "file": path.name,
                 "log_name": log_name,

@@ -40,7 +40,8 @@ def _retime(small_log_path, tmp_path, new_times_us: dict[int, int]):
         next(data for topic, _, data in _messages(small_log_path) if topic == HEADER_TOPIC)
     )
     old = list(header.timestamps_us)
-    by_old_ns = {old[tick] * 1000: new * 1000 for tick, new in new_times_us.items()}
+    clock = read_metadata(small_log_path).clock_origin_us  # the file's times are the log's plus this
+    by_old_ns = {(clock + old[tick]) * 1000: (clock + new) * 1000 for tick, new in new_times_us.items()}
 
     def edit(topic, log_time, data):
         if topic == HEADER_TOPIC:
@@ -286,10 +287,10 @@ def test_track_arrays_of_the_wrong_length_and_bad_enums(small_log_path, tmp_path
 
 def test_bad_metadata(small_log_path, tmp_path):
     def newer(values):
-        return {**values, "format_version": "2.0"}
+        return {**values, "format_version": "3.0"}
 
-    path = rewrite(small_log_path, tmp_path / "v2.mcap", edit_metadata=newer)
-    _both_reads(path, "metadata format_version", "'2.0' is not supported")
+    path = rewrite(small_log_path, tmp_path / "v3.mcap", edit_metadata=newer)
+    _both_reads(path, "metadata format_version", "'3.0' is not supported")
 
     def no_licence(values):
         return {k: v for k, v in values.items() if k != "licence"}

@@ -42,7 +42,9 @@ from navsim_lite.io.channels import (
 )
 from navsim_lite.io.reader import LogFile
 from navsim_lite.scene import AgentInput, EgoStatus, SensorRefs
+from navsim_lite.scene.log import DEFAULT_CLOCK_ORIGIN_US
 from tests.fixtures.roads import assert_same, junction_road_log
+from tests.io.mcap_edit import rewrite
 
 
 def _expected_scene(log, token, path):
@@ -115,7 +117,8 @@ def test_read_scene_decodes_only_its_window(long_log, long_log_path, monkeypatch
     with open(long_log_path, "rb") as stream:
         summary = make_reader(stream).get_summary()
     static_ids = {c.id for c in summary.channels.values() if c.topic in (HEADER_TOPIC, MAP_TOPIC)}
-    begin, end = int(scene.timestamps_us[0]) * 1000, int(scene.timestamps_us[-1]) * 1000
+    clock = read_metadata(long_log_path).clock_origin_us
+    begin, end = ((clock + scene.timestamps_us[[0, -1]]) * 1000).tolist()
     expected = {
         (c.message_start_time, c.message_end_time)
         for c in summary.chunk_indexes
@@ -212,12 +215,43 @@ def test_channels_schemas_and_generic_decoding(small_log, small_log_path):
             assert channel.message_encoding == "protobuf"
             if channel.topic == EGO_POSE_TOPIC:
                 poses.append((message.log_time, decoded.translation.x, decoded.translation.y))
+                assert (
+                    decoded.timestamp.ToNanoseconds() == message.log_time
+                )  # Foxglove's stamp, the same clock
             elif channel.topic == BOXES_VIEW_TOPIC:
                 boxes.append(len(decoded.entities))
-    assert [p[0] for p in poses] == (small_log.timestamps_us * 1000).tolist()
+    # the file's clock: the log's timestamps from its origin (2026-01-01 where the source has no clock)
+    assert small_log.metadata.clock_origin_us == DEFAULT_CLOCK_ORIGIN_US
+    assert [p[0] for p in poses] == ((DEFAULT_CLOCK_ORIGIN_US + small_log.timestamps_us) * 1000).tolist()
     np.testing.assert_array_equal([p[1] for p in poses], small_log.ego.x)
     np.testing.assert_array_equal([p[2] for p in poses], small_log.ego.y)
     assert boxes == (small_log.tracks.valid.sum(axis=1) + 1).tolist()  # tracks plus the ego
+
+
+def test_clock_origin_moves_the_file_in_time_but_not_the_scene(small_log, small_log_path, tmp_path):
+    """Logs whose timestamps are Unix times already (origin 0, as OpenScene's) and files written before
+    format 1.1 (no origin: read as 0) read back the same timestamps; the content digest, and so a split's
+    fingerprint, does not depend on the origin."""
+    unix_clock = dataclasses.replace(small_log.metadata, clock_origin_us=0)
+    unix_path = write_log(dataclasses.replace(small_log, metadata=unix_clock), tmp_path / "unix.mcap")
+    assert unix_path.read_bytes() != small_log_path.read_bytes()
+    assert read_metadata(unix_path).clock_origin_us == 0
+    np.testing.assert_array_equal(read_log(unix_path).timestamps_us, small_log.timestamps_us)
+    with LogFile(unix_path) as unix_file, LogFile(small_log_path) as default_file:
+        assert unix_file.content_digest() == default_file.content_digest()
+
+    def drop_origin(values):
+        return {key: value for key, value in values.items() if key != "clock_origin_us"}
+
+    old_path = rewrite(unix_path, tmp_path / "format-1.0.mcap", edit_metadata=drop_origin)
+    assert_same(read_log(unix_path), read_log(old_path), "log")
+    bad_path = rewrite(
+        small_log_path, tmp_path / "bad.mcap", edit_metadata=lambda v: {**v, "clock_origin_us": "-5"}
+    )
+    with pytest.raises(
+        SceneLogError, match=r"bad.mcap: metadata clock_origin_us: '-5' is not a non-negative"
+    ):
+        read_log(bad_path)
 
 
 def test_sensor_channels_round_trip(small_log, tmp_path):
@@ -278,7 +312,8 @@ def test_write_validates_first_and_is_atomic(small_log_path, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.mcap"]
     bad = junction_road_log()
     bad.timestamps_us = bad.timestamps_us - bad.timestamps_us[0] - 1
-    with pytest.raises(SceneLogError, match=r"timestamps_us: negative timestamp -1"):
+    bad.metadata.clock_origin_us = 0
+    with pytest.raises(SceneLogError, match=r"timestamps_us: timestamp -1 \+ clock origin 0 is negative"):
         write_log(bad, target)
     bad = junction_road_log()
     bad.metadata.extra = {"gain": float("nan")}

@@ -248,6 +248,7 @@ def test_openscene_fixture_converts_to_a_10hz_log(tmp_path):
     [item] = import_file("openscene", path)
     log = item.log
     assert log.num_ticks == 66 and np.all(np.diff(log.timestamps_us) == 100_000)
+    assert log.metadata.clock_origin_us == 0  # its timestamps are Unix times: the file keeps its own clock
     for frame in (0, 5, 13):  # ego poses hit the recorded frames exactly
         np.testing.assert_allclose(log.ego.poses[frame * 5], ego_pose(frame * FRAME_US * 1e-6), atol=1e-9)
     np.testing.assert_allclose(log.ego.vx, SPEED)

@@ -195,7 +195,9 @@ def test_foxglove_can_place_the_camera_image(scene_dirs):
             by_time.setdefault(message.log_time, {})[channel.topic] = decoded
     assert len(by_time) > 1  # every frame tick
     camera = CameraConfig()
-    for messages in by_time.values():
+    for time_ns, messages in by_time.items():
+        # Foxglove's stamps are on the file's (wall) clock, as the log times
+        assert {m.timestamp.ToNanoseconds() for m in messages.values()} == {time_ns}
         image = messages[CAMERA_TOPIC]
         calibration, transform = messages[CAMERA_CALIBRATION_TOPIC], messages[SENSOR_TRANSFORMS_TOPIC]
         assert calibration.frame_id == transform.child_frame_id == image.frame_id
