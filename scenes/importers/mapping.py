@@ -47,6 +47,32 @@ class _UnionFind:
         return [sorted(members) for _, members in sorted(out.items())]
 
 
+def roadblock_polygon(ordered: list[Lane]) -> Polygon:
+    """Polygon of side-by-side lanes ``ordered`` right to left: the leftmost lane's left boundary forward,
+    the end edge through every lane's end point, the rightmost lane's right boundary backward, the start
+    edge through every lane's start point.
+
+    The ends pass through the lane corners between the outer two because the lanes of one roadblock
+    need not end on a straight line (NGSIM Lankershim's lanelet joints kink across the road): closing
+    with a straight edge from the outer corners cut a sliver off one roadblock that its successor,
+    closed by its own straight edge between other outer corners (a lane more or less), did not cover,
+    and the drivable union had a crack a few centimetres wide across the road at the joint (78 of the
+    143 human DAC failures on real-ngsim, and 123 tokens the coverage check dropped)."""
+    leftmost, rightmost = ordered[-1], ordered[0]
+    end_corners = [lane.right_boundary[-1] for lane in reversed(ordered[1:])]  # left to right
+    start_corners = [lane.left_boundary[0] for lane in ordered[:-1]]  # right to left
+    return Polygon(
+        np.concatenate(
+            [
+                leftmost.left_boundary,
+                np.reshape(end_corners, (-1, 2)),
+                rightmost.right_boundary[::-1],
+                np.reshape(start_corners, (-1, 2)),
+            ]
+        )
+    )
+
+
 def _shares_boundary(right_lane: Lane, left_lane: Lane) -> bool:
     """True when ``left_lane`` lies directly left of ``right_lane`` along their whole length."""
     a, b = right_lane.left_boundary, left_lane.right_boundary
@@ -60,9 +86,9 @@ def group_roadblocks(lanes: dict[str, Lane]) -> list[Roadblock]:
     """Group lanes into roadblocks and set each lane's ``roadblock_id``.
 
     LANEs that are same-direction neighbours sharing their whole facing boundary form one ROADBLOCK,
-    whose polygon is the leftmost lane's left boundary and the rightmost lane's right boundary (so the
-    union needs no polygon clipping). LANE_CONNECTORs are grouped by the roadblocks they connect into
-    ROADBLOCK_CONNECTORs (their polygon is the hull of their lanes: the scorer never uses it).
+    whose polygon is the union of its lanes (`roadblock_polygon`: the outer boundaries and every lane's
+    end corners, so the union needs no polygon clipping). LANE_CONNECTORs are grouped by the roadblocks
+    they connect into ROADBLOCK_CONNECTORs (their polygon is the hull of their lanes: the scorer never uses it).
     """
     plain = {lane_id: lane for lane_id, lane in lanes.items() if lane.layer == MapLayer.LANE}
     union = _UnionFind(plain)
@@ -84,9 +110,7 @@ def group_roadblocks(lanes: dict[str, Lane]) -> list[Roadblock]:
             ordered = members
             polygons = [(m, plain[m].polygon) for m in members]
         else:
-            polygons = [
-                (ordered[0], lane_polygon(plain[ordered[-1]].left_boundary, plain[ordered[0]].right_boundary))
-            ]
+            polygons = [(ordered[0], roadblock_polygon([plain[m] for m in ordered]))]
         if len(polygons) > 1:
             for lane_id, polygon in polygons:
                 roadblocks.append(Roadblock(f"rb_{lane_id}", MapLayer.ROADBLOCK, (lane_id,), polygon))

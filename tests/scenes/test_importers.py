@@ -102,6 +102,38 @@ def test_adjacent_same_direction_lanes_form_one_roadblock():
     assert points_in_polygon(points, shared.polygon).tolist() == [True, True, False]
 
 
+def _lane_between(lane_id, left, right, **kwargs) -> Lane:
+    left, right = np.array(left, dtype=float), np.array(right, dtype=float)
+    return Lane(
+        lane_id, MapLayer.LANE, "", (left + right) / 2, left, right, lane_polygon(left, right), **kwargs
+    )
+
+
+def test_roadblock_polygon_is_its_lanes_union_where_the_joint_is_not_straight():
+    """Two lanes whose joint edge kinks (corners (40, 0), (42, 3.5), (40, 7), as NGSIM Lankershim's
+    lanelet ends do), continued by a roadblock that has one lane more on the right, starting at
+    (44, -3.5). Closing each roadblock with a straight edge between its outer corners left a crack
+    across the road at the joint that neither roadblock covered; every lane point is drivable now, and
+    nothing outside the lanes became drivable."""
+    lanes = {
+        "r": _lane_between("r", [(0, 3.5), (42, 3.5)], [(0, 0), (40, 0)], left_neighbor="l"),
+        "l": _lane_between("l", [(0, 7), (40, 7)], [(0, 3.5), (42, 3.5)], right_neighbor="r"),
+        "p": _lane_between("p", [(40, 0), (100, 0)], [(44, -3.5), (100, -3.5)], left_neighbor="r2"),
+        "r2": _lane_between(
+            "r2", [(42, 3.5), (100, 3.5)], [(40, 0), (100, 0)], left_neighbor="l2", right_neighbor="p"
+        ),
+        "l2": _lane_between("l2", [(40, 7), (100, 7)], [(42, 3.5), (100, 3.5)], right_neighbor="r2"),
+    }
+    roadblocks = group_roadblocks(lanes)
+    assert len(roadblocks) == 2
+    drivable = PolygonSet([rb.polygon for rb in roadblocks])
+    lane_union = PolygonSet([lane.polygon for lane in lanes.values()])
+    crack = np.array([[40.8, 3.0], [40.5, 4.0]])  # in r and l, beyond both straight closing edges
+    assert lane_union.contains_any(crack).all() and drivable.contains_any(crack).all()
+    grid = np.stack(np.meshgrid(np.arange(-2, 102, 0.25), np.arange(-5, 9, 0.25)), -1).reshape(-1, 2)
+    assert (drivable.contains_any(grid) == lane_union.contains_any(grid)).all()
+
+
 def test_intersections_are_inferred_where_lanes_cross_not_where_they_are_adjacent():
     crossing = _straight_lane("x", 0.0)
     ys = np.linspace(-40, 40, 9)
