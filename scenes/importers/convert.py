@@ -257,21 +257,25 @@ class Route:
 
 
 def route_of(index: MapIndex, centres: np.ndarray, matched: list[str | None]) -> Route:
-    """The route of an ego: the lanes it is on in order, extended along the lane graph by
-    `ROUTE_EXTENSION` metres (the best-aligned successor at each step). The centreline follows the
+    """The route of an ego: the lanes it is on in order (less a fork's branch it left for the
+    sibling branch, `_is_sibling_branch`), extended along the lane graph by `ROUTE_EXTENSION` metres
+    (the best-aligned successor at each step). The centreline follows the
     ego's positions snapped to its lanes' centrelines, then the extension lanes' centrelines."""
+    lanes = index.map.lanes
     lane_ids: list[str] = []
     snapped = []
     for pose, lane_id in zip(centres, matched, strict=True):
         if lane_id is None:
             continue
         if not lane_ids or lane_ids[-1] != lane_id:
+            if _is_sibling_branch(lanes, lane_ids, lane_id):
+                lane_ids.pop()
             lane_ids.append(lane_id)
-        snapped.append(_closest_point(index.map.lanes[lane_id].centerline, pose[:2]))
+        snapped.append(_closest_point(lanes[lane_id].centerline, pose[:2]))
     if not lane_ids:
         return Route((), (), np.zeros((0, 2)), 0.0)
     extension = []
-    last = index.map.lanes[lane_ids[-1]]
+    last = lanes[lane_ids[-1]]
     tail = _polyline_after(last.centerline, snapped[-1])
     added = float(np.linalg.norm(np.diff(tail, axis=0), axis=1).sum()) if len(tail) > 1 else 0.0
     extension.append(tail)
@@ -305,6 +309,20 @@ def route_of(index: MapIndex, centres: np.ndarray, matched: list[str | None]) ->
         if not roadblocks or roadblocks[-1] != rb:
             roadblocks.append(rb)
     return Route(tuple(lane_ids), tuple(dict.fromkeys(roadblocks)), centerline, driven_length)
+
+
+def _is_sibling_branch(lanes: dict, lane_ids: list[str], next_id: str) -> bool:
+    """Whether the last lane of ``lane_ids`` is a branch the ego only seemed to be on: ``next_id``
+    follows the lane before it, not it. Where a lane forks, the branches overlap for metres and the
+    match can pick the one the ego then leaves (nuScenes scene-0103: a turn connector, then the
+    straight one); kept, it sends the route, and PDM-Closed's route correction with it, down the
+    branch not taken, and the ego's own drive then counts as against traffic (DDC)."""
+    if len(lane_ids) < 2:
+        return False
+    before, last = lanes[lane_ids[-2]], lanes[lane_ids[-1]]
+    return (
+        next_id not in last.successors and next_id in before.successors and lane_ids[-1] in before.successors
+    )
 
 
 def _project(line: np.ndarray, point: np.ndarray) -> tuple[int, np.ndarray]:

@@ -13,7 +13,7 @@ import pytest
 from navsim_lite.errors import SceneLogError
 from navsim_lite.geometry.boxes import corners_of_boxes, rectangles_overlap
 from navsim_lite.geometry.polygons import PolygonSet, points_in_polygon
-from navsim_lite.scene import DrivingCommand, Lane, MapLayer, Polygon, TrackType, TrafficLightStatus
+from navsim_lite.scene import DrivingCommand, Lane, Map, MapLayer, Polygon, TrackType, TrafficLightStatus
 from navsim_lite.scenes.importers import commonroad, import_file
 from navsim_lite.scenes.importers.checks import check_human
 from navsim_lite.scenes.importers.convert import (
@@ -22,6 +22,7 @@ from navsim_lite.scenes.importers.convert import (
     Route,
     driving_commands,
     motion_from_positions,
+    route_of,
 )
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections, lane_polygon
 from navsim_lite.scenes.importers.safe_pickle import load_pickle, loads
@@ -161,6 +162,26 @@ def test_headings_recomputed_from_noisy_positions_and_glitches_ignored():
     parked[30] = [-0.6, 0.0]  # a one-tick position glitch backwards
     heading = motion_from_positions(parked, np.zeros(60), trust_heading=False).heading
     assert np.abs(heading).max() < 1e-9
+
+
+def test_route_drops_the_branch_of_a_fork_the_ego_left_for_its_sibling():
+    """Lane a forks into b (bending right after x = 60) and c (straight); the two overlap where they
+    start, so the match can say b for a while before the ego is clearly on c. The route is a, c (then
+    c's extension): b kept would send the route, and PDM-Closed's, down the branch not taken."""
+    xs = np.linspace(60, 100, 9)
+    bend = np.stack([xs, -0.02 * (xs - 60) ** 2], 1)
+    b = _lane_between("b", bend + [0, 3.5], bend, predecessors=("a",))
+    lanes = {
+        "a": _straight_lane("a", 0.0, length=60.0, successors=("b", "c")),
+        "b": b,
+        "c": _straight_lane("c", 0.0, length=40.0, x0=60.0, predecessors=("a",)),
+    }
+    map_ = Map.build("fork", lanes.values(), group_roadblocks(lanes))
+    centres = np.array([[x, 1.75, 0.0] for x in (40.0, 55.0, 62.0, 70.0, 80.0)])
+    route = route_of(MapIndex(map_), centres, ["a", "a", "b", "c", "c"])
+    assert route.lane_ids == ("a", "c")
+    assert route.roadblock_ids == (lanes["a"].roadblock_id, lanes["c"].roadblock_id)
+    assert route_of(MapIndex(map_), centres, ["a", "a", "c", "c", "c"]).lane_ids == ("a", "c")
 
 
 def _route(line: np.ndarray, driven_length: float = 1e9) -> Route:
