@@ -8,6 +8,13 @@ rules out).
 
 Every recorded car with at least `MIN_EGO_STATES` states (1.5 s of history + 5 s of future) becomes
 the ego of one log in turn, its own trajectory the human log and every other obstacle its traffic.
+
+The map is the lanelets as they are: no shoulder, median or kerb area is added, and the drivable area
+is the union of the lanelets exactly (`mapping.roadblock_polygon`: a roadblock's ends pass through every
+lane corner, so the kinked joints of the NGSIM lanelets leave no crack across the road). Where the
+recorded box still leaves it, the lanelets and the traffic disagree: on real-ngsim the human's remaining
+DAC failures lie over outer lanelet edges (kerb or median side), concentrated on the lanelets that all
+recorded cars drive off-centre by 0.2-0.5 m (median over the cars); that is not widened away.
 """
 
 from __future__ import annotations

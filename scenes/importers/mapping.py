@@ -1,5 +1,5 @@
 """Map construction shared by the importers: lane polygons from boundaries, roadblocks from adjacent
-same-direction lanes, intersections inferred where lanes fork, merge or cross, and a `MapIndex` for
+same-direction lanes (their polygon the union of their lanes), intersections inferred where lanes fork, merge or cross, and a `MapIndex` for
 point queries (drivable area, which lane a pose is on)."""
 
 from __future__ import annotations
