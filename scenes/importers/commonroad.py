@@ -12,9 +12,12 @@ the ego of one log in turn, its own trajectory the human log and every other obs
 The map is the lanelets as they are: no shoulder, median or kerb area is added, and the drivable area
 is the union of the lanelets exactly (`mapping.roadblock_polygon`: a roadblock's ends pass through every
 lane corner, so the kinked joints of the NGSIM lanelets leave no crack across the road). Where the
-recorded box still leaves it, the lanelets and the traffic disagree: on real-ngsim the human's remaining
-DAC failures lie over outer lanelet edges (kerb or median side), concentrated on the lanelets that all
-recorded cars drive off-centre by 0.2-0.5 m (median over the cars); that is not widened away.
+recorded box still leaves it, the lanelets and the traffic disagree: on real-ngsim every remaining human
+DAC failure lies over an outer lanelet edge (kerb or median side, at most 0.48 m deep), most of them on
+four lanelets that the whole recorded traffic drives off-centre (median lateral offset of the recorded
+positions up to 0.52 m) or that are 0.4 m narrower than the median lanelet; 3.7 % of all moving recorded
+cars' boxes on the map poke over an edge at any tick. A map registered to the traffic it scores would
+hide that, so the edges stay where CommonRoad has them.
 """
 
 from __future__ import annotations
