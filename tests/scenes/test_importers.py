@@ -13,7 +13,7 @@ import pytest
 from navsim_lite.errors import SceneLogError
 from navsim_lite.geometry.boxes import corners_of_boxes, rectangles_overlap
 from navsim_lite.geometry.polygons import PolygonSet, points_in_polygon
-from navsim_lite.scene import DrivingCommand, Lane, MapLayer, Polygon, TrackType, TrafficLightStatus
+from navsim_lite.scene import DrivingCommand, Lane, Map, MapLayer, Polygon, TrackType, TrafficLightStatus
 from navsim_lite.scenes.importers import commonroad, import_file
 from navsim_lite.scenes.importers.checks import check_human
 from navsim_lite.scenes.importers.convert import (
@@ -22,6 +22,7 @@ from navsim_lite.scenes.importers.convert import (
     Route,
     driving_commands,
     motion_from_positions,
+    route_of,
 )
 from navsim_lite.scenes.importers.mapping import MapIndex, group_roadblocks, infer_intersections, lane_polygon
 from navsim_lite.scenes.importers.safe_pickle import load_pickle, loads
@@ -102,6 +103,38 @@ def test_adjacent_same_direction_lanes_form_one_roadblock():
     assert points_in_polygon(points, shared.polygon).tolist() == [True, True, False]
 
 
+def _lane_between(lane_id, left, right, **kwargs) -> Lane:
+    left, right = np.array(left, dtype=float), np.array(right, dtype=float)
+    return Lane(
+        lane_id, MapLayer.LANE, "", (left + right) / 2, left, right, lane_polygon(left, right), **kwargs
+    )
+
+
+def test_roadblock_polygon_is_its_lanes_union_where_the_joint_is_not_straight():
+    """Two lanes whose joint edge kinks (corners (40, 0), (42, 3.5), (40, 7), as NGSIM Lankershim's
+    lanelet ends do), continued by a roadblock that has one lane more on the right, starting at
+    (44, -3.5). Closing each roadblock with a straight edge between its outer corners left a crack
+    across the road at the joint that neither roadblock covered; every lane point is drivable now, and
+    nothing outside the lanes became drivable."""
+    lanes = {
+        "r": _lane_between("r", [(0, 3.5), (42, 3.5)], [(0, 0), (40, 0)], left_neighbor="l"),
+        "l": _lane_between("l", [(0, 7), (40, 7)], [(0, 3.5), (42, 3.5)], right_neighbor="r"),
+        "p": _lane_between("p", [(40, 0), (100, 0)], [(44, -3.5), (100, -3.5)], left_neighbor="r2"),
+        "r2": _lane_between(
+            "r2", [(42, 3.5), (100, 3.5)], [(40, 0), (100, 0)], left_neighbor="l2", right_neighbor="p"
+        ),
+        "l2": _lane_between("l2", [(40, 7), (100, 7)], [(42, 3.5), (100, 3.5)], right_neighbor="r2"),
+    }
+    roadblocks = group_roadblocks(lanes)
+    assert len(roadblocks) == 2
+    drivable = PolygonSet([rb.polygon for rb in roadblocks])
+    lane_union = PolygonSet([lane.polygon for lane in lanes.values()])
+    crack = np.array([[40.8, 3.0], [40.5, 4.0]])  # in r and l, beyond both straight closing edges
+    assert lane_union.contains_any(crack).all() and drivable.contains_any(crack).all()
+    grid = np.stack(np.meshgrid(np.arange(-2, 102, 0.25), np.arange(-5, 9, 0.25)), -1).reshape(-1, 2)
+    assert (drivable.contains_any(grid) == lane_union.contains_any(grid)).all()
+
+
 def test_intersections_are_inferred_where_lanes_cross_not_where_they_are_adjacent():
     crossing = _straight_lane("x", 0.0)
     ys = np.linspace(-40, 40, 9)
@@ -129,6 +162,26 @@ def test_headings_recomputed_from_noisy_positions_and_glitches_ignored():
     parked[30] = [-0.6, 0.0]  # a one-tick position glitch backwards
     heading = motion_from_positions(parked, np.zeros(60), trust_heading=False).heading
     assert np.abs(heading).max() < 1e-9
+
+
+def test_route_drops_the_branch_of_a_fork_the_ego_left_for_its_sibling():
+    """Lane a forks into b (bending right after x = 60) and c (straight); the two overlap where they
+    start, so the match can say b for a while before the ego is clearly on c. The route is a, c (then
+    c's extension): b kept would send the route, and PDM-Closed's, down the branch not taken."""
+    xs = np.linspace(60, 100, 9)
+    bend = np.stack([xs, -0.02 * (xs - 60) ** 2], 1)
+    b = _lane_between("b", bend + [0, 3.5], bend, predecessors=("a",))
+    lanes = {
+        "a": _straight_lane("a", 0.0, length=60.0, successors=("b", "c")),
+        "b": b,
+        "c": _straight_lane("c", 0.0, length=40.0, x0=60.0, predecessors=("a",)),
+    }
+    map_ = Map.build("fork", lanes.values(), group_roadblocks(lanes))
+    centres = np.array([[x, 1.75, 0.0] for x in (40.0, 55.0, 62.0, 70.0, 80.0)])
+    route = route_of(MapIndex(map_), centres, ["a", "a", "b", "c", "c"])
+    assert route.lane_ids == ("a", "c")
+    assert route.roadblock_ids == (lanes["a"].roadblock_id, lanes["c"].roadblock_id)
+    assert route_of(MapIndex(map_), centres, ["a", "a", "c", "c", "c"]).lane_ids == ("a", "c")
 
 
 def _route(line: np.ndarray, driven_length: float = 1e9) -> Route:
