@@ -257,12 +257,14 @@ def _point_to_segment_squared(px: float, py: float, ax: float, ay: float, bx: fl
 
 
 @njit(cache=True)
-def _edges_separate(rectangle, a, b) -> bool:
-    """Whether the normal (-dy, dx) of edge 0 -> 1 or 1 -> 2 of ``rectangle`` separates a and b (a
-    function, not a loop over (a, b) as in `_rectangles_overlap`: here a and b may differ in array type)."""
-    for e in range(2):
-        dx = rectangle[e + 1, 0] - rectangle[e, 0]
-        dy = rectangle[e + 1, 1] - rectangle[e, 1]
+def _edges_separate(polygon, a, b, num_edges: int) -> bool:
+    """Whether the normal (-dy, dx) of one of the edges 0 -> 1 .. ``num_edges - 1`` -> ``num_edges`` (mod 4)
+    of quadrilateral ``polygon`` separates a and b (a function, not a loop over (a, b) as in
+    `_rectangles_overlap`: here a and b may differ in array type)."""
+    for e in range(num_edges):
+        k = (e + 1) % 4
+        dx = polygon[k, 0] - polygon[e, 0]
+        dy = polygon[k, 1] - polygon[e, 1]
         if _projection_separates(a, b, -dy, dx):
             return True
     return False
@@ -272,15 +274,42 @@ def _edges_separate(rectangle, a, b) -> bool:
 def rectangle_distance(a: np.ndarray, b: np.ndarray) -> float:
     """`convex_distance` of two rectangles ``(4, 2)``, compiled, for loops over many pairs: 0 where they
     touch, else the smallest corner-to-edge distance either way."""
-    if not (_edges_separate(a, a, b) or _edges_separate(b, a, b)):
+    if not (
+        _edges_separate(a, a, b, 2) or _edges_separate(b, a, b, 2)
+    ):  # a rectangle's other normals are these
         return 0.0
+    return _corner_edge_distance(a, b)
+
+
+@njit(cache=True)
+def _corner_edge_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """The smallest distance from a corner of either quadrilateral ``(4, 2)`` to an edge of the other: their
+    distance where they do not touch."""
     best = np.inf
     for i in range(4):
         for j in range(4):
             k = (j + 1) % 4
             best = min(best, _point_to_segment_squared(a[i, 0], a[i, 1], b[j, 0], b[j, 1], b[k, 0], b[k, 1]))
             best = min(best, _point_to_segment_squared(b[i, 0], b[i, 1], a[j, 0], a[j, 1], a[k, 0], a[k, 1]))
-    return np.sqrt(best)
+    return np.sqrt(best)  # the root of the smallest square is the smallest root: sqrt rounds monotonically
+
+
+@njit(cache=True)
+def quads_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """`convex_overlap` of two quadrilaterals ``(4, 2)``, compiled: all eight edge normals, as there
+    (`rectangles_overlap` tests four, which can round differently where boxes touch)."""
+    return not (_edges_separate(a, a, b, 4) or _edges_separate(b, a, b, 4))
+
+
+@njit(cache=True)
+def quads_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`convex_distance` of every quadrilateral of ``a (R, 4, 2)`` to every one of ``b (M, 4, 2)`` -> ``(R, M)``,
+    compiled and bit for bit the same (C-contiguous float64 inputs)."""
+    out = np.empty((len(a), len(b)))
+    for r in range(len(a)):
+        for m in range(len(b)):
+            out[r, m] = 0.0 if quads_overlap(a[r], b[m]) else _corner_edge_distance(a[r], b[m])
+    return out
 
 
 @njit(cache=True)

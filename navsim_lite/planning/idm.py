@@ -5,8 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from navsim_lite.geometry.boxes import convex_distance, convex_overlap, corners_of_boxes, ego_box
+from navsim_lite.geometry.boxes import corners_of_boxes, ego_box, quads_distance, quads_overlap
 from navsim_lite.geometry.polylines import Path
 from navsim_lite.planning.forecasts import ObjectFrames
 from navsim_lite.scene.vehicle import PACIFICA, VehicleParameters
@@ -72,19 +73,30 @@ class Corridor:
         self.reach = float(np.hypot(seg_len.max() + 0.05, width) / 2.0)
 
     def intersects(self, object_corners: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool for object corners ``(N, 4, 2)``; a distance pre-filter keeps the exact
-        separating-axis test to the rectangles near each object."""
-        hits = np.zeros(len(object_corners), dtype=bool)
-        if len(object_corners) == 0:
-            return hits
-        centres = object_corners.mean(axis=1)
-        radius = np.linalg.norm(object_corners - centres[:, None], axis=-1).max(axis=1)
-        near = np.linalg.norm(centres[:, None] - self.centres[None], axis=-1) <= (
-            radius[:, None] + self.reach
-        )
-        obj, rect = np.nonzero(near)
-        np.logical_or.at(hits, obj, convex_overlap(self.corners[rect], object_corners[obj]))
-        return hits
+        """``(N,)`` bool for object corners ``(N, 4, 2)``."""
+        return _corridor_hits(self.corners, self.centres, self.reach, np.ascontiguousarray(object_corners))
+
+
+@njit(cache=True)
+def _corridor_hits(rectangle_corners, rectangle_centres, reach: float, object_corners) -> np.ndarray:
+    """Whether each object ``(N, 4, 2)`` touches one of the rectangles: a distance pre-filter (object centre
+    within its corner radius plus ``reach`` of a rectangle centre) keeps the exact separating-axis test to
+    the rectangles near it. Sums and roots are rounded as numpy's ``mean`` and ``norm`` round them."""
+    hits = np.zeros(len(object_corners), dtype=np.bool_)
+    for n in range(len(object_corners)):
+        box = object_corners[n]
+        cx = (((box[0, 0] + box[1, 0]) + box[2, 0]) + box[3, 0]) / 4.0
+        cy = (((box[0, 1] + box[1, 1]) + box[2, 1]) + box[3, 1]) / 4.0
+        radius = 0.0
+        for v in range(4):
+            dx, dy = box[v, 0] - cx, box[v, 1] - cy
+            radius = max(radius, np.sqrt(dx * dx + dy * dy))
+        for k in range(len(rectangle_centres)):
+            dx, dy = cx - rectangle_centres[k, 0], cy - rectangle_centres[k, 1]
+            if np.sqrt(dx * dx + dy * dy) <= radius + reach and quads_overlap(rectangle_corners[k], box):
+                hits[n] = True
+                break
+    return hits
 
 
 def _leading_agents(
@@ -112,7 +124,7 @@ def _leading_agents(
         rows = np.flatnonzero(path_index == p)
         along = path.project(object_boxes[inside, :2])
         relative_heading = object_boxes[inside, 2] - path.interpolate(along)[:, 2]
-        dist = convex_distance(ego_corners[rows][:, None], obj_corners[inside][None])  # (R, M)
+        dist = quads_distance(ego_corners[rows], obj_corners[inside])  # (R, M)
         dist = np.where(along[None] > progress[rows][:, None], dist, np.inf)
         nearest = dist.argmin(axis=1)
         found = np.isfinite(dist[np.arange(len(rows)), nearest])
