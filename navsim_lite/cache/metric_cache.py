@@ -120,7 +120,7 @@ def build_entry(scene: Scene, profile: str = "navsim-v1.1") -> CacheEntry:
         token=scene.token,
         key=entry_key(scene, profile),
         profile=profile,
-        scoring_scene=scoring_scene_from_scene(scene),
+        scoring_scene=scoring_scene_from_scene(scene, (plan.context.route, plan.context.centerline)),
         reference_poses=plan.trajectory,
     )
 

@@ -8,8 +8,9 @@ import hashlib
 
 import numpy as np
 
+from navsim_lite.geometry.polylines import Path
 from navsim_lite.planning.forecasts import UNEXPLAINED_STOPS, ObjectFrames
-from navsim_lite.planning.route import scene_route
+from navsim_lite.planning.route import Route, scene_route
 from navsim_lite.scene.ego import EGO_FIELDS
 from navsim_lite.scene.map import Map
 from navsim_lite.scene.scene import Scene
@@ -40,13 +41,17 @@ def ground_truth_objects(scene: Scene, num_steps: int = HORIZON_STEPS) -> Object
     )
 
 
-def scoring_scene_from_scene(scene: Scene):
+def scoring_scene_from_scene(scene: Scene, planned_route: tuple[Route, Path] | None = None):
     """The scorer's `ScoringScene` of ``scene`` with its logged future objects; route lanes and
-    centreline are PDM-Closed's (pdm-score.md §2.2). It also carries what only EPDMS reads: the on-route
-    red lane connectors per 10 Hz step (TLC) and the logged ego past (HC)."""
+    centreline are PDM-Closed's (pdm-score.md §2.2), passed as ``planned_route`` (corrected route,
+    centreline) where the caller has them from `scene_route` already. It also carries what only EPDMS
+    reads: the on-route red lane connectors per 10 Hz step (TLC) and the logged ego past (HC)."""
     from navsim_lite.scoring.scoring_scene import HumanHistory
 
-    route, _, line = scene_route(scene)
+    if planned_route is None:
+        route, _, line = scene_route(scene)
+    else:
+        route, line = planned_route
     scoring_scene = build_scoring_scene(scene, route.lane_ids, line.poses, ground_truth_objects(scene))
     scoring_scene.red_light_lane_ids = red_light_lane_ids(scene, route.lane_ids)
     scoring_scene.human_history = HumanHistory(human_history_states(scene))

@@ -25,6 +25,9 @@ from navsim_lite.errors import NavsimLiteError
 from navsim_lite.scene.map import Polygon
 
 _META_KEY = "__meta__"
+# zlib's fastest level: half the time of the default (a metric-cache entry ~9 instead of ~17 ms on a real
+# map) for files about 10 % larger.
+COMPRESS_LEVEL = 1
 
 
 class CacheFileError(NavsimLiteError):
@@ -134,6 +137,7 @@ def save_record(path: Path, record: dict[str, Any], meta: dict[str, Any]) -> Non
         for name, array in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
+            info._compresslevel = COMPRESS_LEVEL  # public as compress_level from Python 3.13 only
             with archive.open(info, "w", force_zip64=True) as handle:
                 np.lib.format.write_array(handle, np.asanyarray(array), allow_pickle=False)
     path.parent.mkdir(parents=True, exist_ok=True)

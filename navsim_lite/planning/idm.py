@@ -202,12 +202,12 @@ def rollout_proposals(
         accel = idm_acceleration(speed[:, step - 1], gap, lead_v, target, params)
         progress[:, step] = progress[:, step - 1] + speed[:, step - 1] * dt
         speed[:, step] = speed[:, step - 1] + accel * dt
-    poses = np.stack([_poses(paths, path_index, progress[:, t]) for t in range(num_steps + 1)], axis=1)
-    return Rollout(poses, progress, speed, path_index, target)
+    return Rollout(_poses(paths, path_index, progress), progress, speed, path_index, target)
 
 
 def _poses(paths: list[Path], path_index: np.ndarray, progress: np.ndarray) -> np.ndarray:
-    out = np.empty((len(path_index), 3))
+    """Poses ``(P, ..., 3)`` at arc lengths ``progress (P, ...)`` along each proposal's path."""
+    out = np.empty((*progress.shape, 3))
     for p, path in enumerate(paths):
         rows = path_index == p
         out[rows] = path.interpolate(progress[rows])

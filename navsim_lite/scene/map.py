@@ -67,10 +67,15 @@ class Polygon:
         return (self.exterior, *self.interiors)
 
     def bounds(self) -> tuple[float, float, float, float]:
-        """(min_x, min_y, max_x, max_y) of the exterior."""
-        lo = self.exterior.min(axis=0)
-        hi = self.exterior.max(axis=0)
-        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+        """(min_x, min_y, max_x, max_y) of the exterior (computed once: route search and map crops ask
+        for every polygon of the map per token)."""
+        bounds = self.__dict__.get("_bounds")
+        if bounds is None:
+            lo = self.exterior.min(axis=0)
+            hi = self.exterior.max(axis=0)
+            bounds = float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+            object.__setattr__(self, "_bounds", bounds)
+        return bounds
 
 
 def _as_ring(points) -> np.ndarray:
