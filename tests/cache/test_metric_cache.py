@@ -1,3 +1,7 @@
+import hashlib
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -55,13 +59,12 @@ def test_a_changed_scene_or_scorer_rebuilds(tmp_path, monkeypatch):
     assert calls == [token, token, token]
 
 
-def _scene_set(root, num_logs=2):
+def _scene_set(root, num_logs=2, objects=lambda k: [dict(x=60.0, y=0.0, speed=3.0)]):
+    """``num_logs`` block-road logs (ego speed 6 + k m/s, ``objects(k)`` beside it) as split test."""
     scene_set = SceneSet.create(root)
     tokens = []
     for k in range(num_logs):
-        log = block_road_log(
-            ego_speed=6.0 + k, objects=[dict(x=60.0, y=0.0, speed=3.0)], name=f"straight-{k:03d}"
-        )
+        log = block_road_log(ego_speed=6.0 + k, objects=objects(k), name=f"straight-{k:03d}")
         write_log(log, root / f"{log.name}.mcap")
         scene_set.add_log(log.name, f"{log.name}.mcap")
         tokens += log.tokens()
@@ -101,6 +104,44 @@ def test_cli_build_and_filter(tmp_path, capsys, monkeypatch):
     kept = scene_set.tokens("test")
     assert main(["scenes", "filter", "--scenes", str(tmp_path), "--split", "test", "--workers", "2"]) == 0
     assert SceneSet(tmp_path).tokens("test") == kept
+
+
+def test_filter_is_the_same_for_any_worker_count(tmp_path, monkeypatch):
+    """Logs finish in any order over the workers; the kept split, its order and the report do not change."""
+    monkeypatch.setenv("NAVSIM_LITE_CACHE", str(tmp_path / "user-cache"))
+
+    def objects(k):  # the human runs into a stopped car in log 1: removed by the human rule there
+        return [dict(x=60.0, y=0.0, speed=3.0)] if k != 1 else [dict(x=30.0, y=0.0, speed=0.0)]
+
+    outputs = []
+    for workers in (1, 2, 3):
+        root = tmp_path / f"scenes-{workers}"
+        tokens = _scene_set(root, num_logs=3, objects=objects)
+        args = ["scenes", "filter", "--scenes", str(root), "--split", "test", "--workers", str(workers)]
+        assert main([*args, "--cache", str(tmp_path / f"cache-{workers}")]) == 0
+        scene_set = SceneSet(root)
+        report = (root / "filters" / "test.json").read_text()
+        outputs.append((scene_set.tokens("test"), scene_set.tokens("test_unfiltered"), report))
+    assert outputs[0][1] == tokens
+    removed = json.loads(outputs[0][2])["removed"]
+    assert removed["human"] > 0 and removed["constant_velocity"] > 0  # verdicts differ between the logs
+    assert outputs[1] == outputs[0] and outputs[2] == outputs[0]
+
+
+def test_references_on_the_bundled_scenes_are_unchanged(bundled_scenes):
+    """PDM-Closed's reference of every token of the bundled first mini log, bit for bit as before the
+    leading-agent search was compiled (digests computed with commit 52be905's numpy search): speed work on
+    the planner must not move one pose."""
+    from navsim_lite.scenes.default import DEFAULT_SPLIT
+
+    expected = json.loads((Path(__file__).parent / "mini_reference_digests.json").read_text())
+    scene_set = SceneSet(bundled_scenes)
+    found = {}
+    for token in scene_set.tokens(DEFAULT_SPLIT):
+        poses = np.ascontiguousarray(metric_cache.build_entry(scene_set.scene(token)).reference_poses)
+        header = f"{poses.dtype} {poses.shape}".encode()
+        found[token] = hashlib.blake2b(header + poses.tobytes(), digest_size=8).hexdigest()
+    assert found == expected
 
 
 def test_cli_errors_are_one_line(tmp_path, capsys):
