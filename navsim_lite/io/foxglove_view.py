@@ -18,6 +18,7 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.duration_pb2 import Duration
 from google.protobuf.timestamp_pb2 import Timestamp
 
 from navsim_lite.io.channels import EGO_FRAME, MAP_FRAME
@@ -122,6 +123,11 @@ def _cube(
     )
 
 
+_BOX_FIELDS = ("x", "y", "heading", "length", "width", "height")
+# Boxes live for one tick only: a track that disappears must not linger in the viewer.
+_BOX_LIFETIME = Duration(nanos=100_000_000)
+
+
 def boxes_scene(
     time_us: int,
     track_tokens: np.ndarray,
@@ -133,16 +139,14 @@ def boxes_scene(
     """One cube per valid track at one tick (``columns[name]`` are ``(N,)``) plus the ego box."""
     stamp = timestamp(time_us)
     update = SceneUpdate()
-    # Boxes live for one tick only: a track that disappears must not linger in the viewer.
-    lifetime_ns = 100_000_000
-    for i in np.flatnonzero(valid):
-        cube = _cube(
-            *(float(columns[name][i]) for name in ("x", "y", "heading", "length", "width", "height")),
-            TRACK_COLORS.get(TrackType(int(track_types[i])), STATIC_COLOR),
+    rows = np.flatnonzero(valid)
+    # Python floats and ints of the whole tick at once (a synthetic town has ~30 boxes a tick, 200 ticks)
+    values = zip(*(columns[name][rows].tolist() for name in _BOX_FIELDS), strict=True)
+    for i, box, kind in zip(rows.tolist(), values, track_types[rows].tolist(), strict=True):
+        cube = _cube(*box, TRACK_COLORS.get(TrackType(kind), STATIC_COLOR))
+        update.entities.add(
+            timestamp=stamp, frame_id=MAP_FRAME, id=str(track_tokens[i]), lifetime=_BOX_LIFETIME, cubes=[cube]
         )
-        entity = SceneEntity(timestamp=stamp, frame_id=MAP_FRAME, id=str(track_tokens[i]), cubes=[cube])
-        entity.lifetime.FromNanoseconds(lifetime_ns)
-        update.entities.append(entity)
     ego = _cube(
         vehicle.rear_axle_to_center, 0.0, 0.0, vehicle.length, vehicle.width, vehicle.height, EGO_COLOR
     )
