@@ -2,15 +2,24 @@
 commands, agents ahead or crossing), measured on one test-like set.
 
     .venv/bin/python bench/bench_generation.py --logs 12 --workers 2
+
+CPU seconds per log count this process, the workers and SUMO's netconvert (reaped children): on a loaded
+machine they hold where logs/s does not.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import tempfile
 import time
 from collections import Counter
 from pathlib import Path
+
+
+def _cpu_seconds() -> float:
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def main() -> None:
@@ -27,9 +36,9 @@ def main() -> None:
     from navsim_lite.scenes.synthetic.generator import count_types
 
     with tempfile.TemporaryDirectory() as out:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _cpu_seconds()
         results = generate_split(args.split, out, num_logs=args.logs, seed=args.seed, workers=args.workers)
-        seconds = time.perf_counter() - start
+        seconds, cpu = time.perf_counter() - start, _cpu_seconds() - cpu
         ok = [r for r in results if r.error is None]
         with SceneSet(out) as scene_set:
             tokens = scene_set.tokens(args.split)
@@ -47,7 +56,8 @@ def main() -> None:
     junctions = Counter(kind for log in logs for kind in log.metadata.extra["junctions"])
     attempts = Counter(log.metadata.extra["attempt"] for log in logs)
     print(
-        f"generated {len(ok)}/{len(results)} logs with {args.workers} worker(s) in {seconds:.1f} s: {len(ok) / seconds:.3f} logs/s"
+        f"generated {len(ok)}/{len(results)} logs with {args.workers} worker(s) in {seconds:.1f} s: "
+        f"{len(ok) / seconds:.3f} logs/s, {cpu / len(results):.2f} CPU s per log"
     )
     print(f"loaded {len(tokens)} scenes in {load_seconds:.2f} s: {len(tokens) / load_seconds:.1f} scenes/s")
     print(
