@@ -132,16 +132,20 @@ def test_references_on_the_bundled_scenes_are_unchanged(bundled_scenes):
     """PDM-Closed's reference of every token of the bundled first mini log, bit for bit as before the
     leading-agent search was compiled (digests computed with commit 52be905's numpy search): speed work on
     the planner must not move one pose."""
+    from navsim_lite.io.fingerprint import log_content_digest
     from navsim_lite.scenes.default import DEFAULT_SPLIT
 
     expected = json.loads((Path(__file__).parent / "mini_reference_digests.json").read_text())
     scene_set = SceneSet(bundled_scenes)
+    # the same scenes first (another SUMO or numpy build generates other towns: nothing to compare then)
+    logs = {name: log_content_digest(scene_set.log_path(name)) for name in expected["log_content_digest"]}
+    assert logs == expected["log_content_digest"]
     found = {}
     for token in scene_set.tokens(DEFAULT_SPLIT):
         poses = np.ascontiguousarray(metric_cache.build_entry(scene_set.scene(token)).reference_poses)
         header = f"{poses.dtype} {poses.shape}".encode()
         found[token] = hashlib.blake2b(header + poses.tobytes(), digest_size=8).hexdigest()
-    assert found == expected
+    assert found == expected["reference_poses"]
 
 
 def test_cli_errors_are_one_line(tmp_path, capsys):
