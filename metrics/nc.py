@@ -41,12 +41,6 @@ class CollisionType(IntEnum):
     ACTIVE_LATERAL_COLLISION = 4
 
 
-def first_contact(contacts: np.ndarray) -> np.ndarray:
-    """Index of the first True along axis 1 of ``contacts (P, T, N)`` -> ``(P, N)``, -1 where none."""
-    first = np.argmax(contacts, axis=1)
-    return np.where(contacts.any(axis=1), first, -1)
-
-
 def classify_collisions(
     ego_speed: np.ndarray,
     track_stopped: np.ndarray,
@@ -96,9 +90,8 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     """NC ``(R,)`` of the ego boxes against the logged boxes at the same step; details: the time of the
     first at-fault collision ``(R,)`` (inf where none)."""
     states, pack, row_scene = rows.states, rows.pack, rows.row_scene
-    ego_boxes, coords = rows.ego_boxes, rows.coords
-    contacts = rows.box_contacts(lambda r, q: ego_boxes[r, q], rows.centres, np.arange(rows.num_steps))
-    first_step = first_contact(contacts)
+    coords = rows.coords
+    first_step = rows.first_contacts(rows.num_steps)
     p_idx, n_idx = np.nonzero(first_step >= 0)
     t_idx = first_step[p_idx, n_idx]
     collision_types = np.zeros(first_step.shape, dtype=np.int64)

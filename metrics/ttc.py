@@ -40,19 +40,6 @@ def projection_offsets(interval_s: float = 0.1) -> np.ndarray:
     return np.array([float(step) * interval_s for step in PROJECTION_STEPS])
 
 
-def projected_boxes(ego_polygons: np.ndarray, velocity: np.ndarray, offset_s: np.ndarray) -> np.ndarray:
-    """Ego boxes ``(..., 4, 2)`` shifted by ``velocity (..., 2)`` times ``offset_s (...)`` seconds."""
-    return ego_polygons + velocity[..., None, :] * np.asarray(offset_s)[..., None, None]
-
-
-def first_event(events: np.ndarray) -> np.ndarray:
-    """First True of ``events (P, T, D, N)`` in (step, delta) order -> flat ``T*D`` index ``(P, N)``, -1 if none."""
-    num, steps, projections, objects = events.shape
-    flat = events.reshape(num, steps * projections, objects)
-    first = np.argmax(flat, axis=1)
-    return np.where(flat.any(axis=1), first, -1)
-
-
 def is_violation(relative_angle: np.ndarray, ego_in_risky_area: np.ndarray) -> np.ndarray:
     """An event violates when the object is ahead (< 30 deg), or the ego straddles lanes, is off-road or has
     its rear axle in an intersection and the object is not behind (> 150 deg). NaN angles are neither."""
@@ -75,29 +62,17 @@ def time_to_collision_within_bound(
 def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
     """TTC ``(R,)``; details: the time of the first violation ``(R,)`` (inf where none)."""
     states, pack, row_scene, speeds = rows.states, rows.pack, rows.row_scene, rows.speeds
-    ego_boxes = rows.ego_boxes
     last_step = rows.num_steps - 1 if rows.version == "v1" else min(rows.num_steps - 1, V2_LAST_STEP)
     ttc_steps = np.arange(last_step + 1)
     offsets = np.array(PROJECTION_STEPS)
     if pack.num_frames < last_step + 1 + offsets[-1]:
         raise InputError(f"{pack.num_frames} observation frames, TTC needs {last_step + 1 + offsets[-1]}")
     velocity = projection_velocity(states[:, ttc_steps], speeds[:, ttc_steps])  # (R, T', 2)
-    offset_s = projection_offsets(rows.interval_s)
     d = len(offsets)
-    projected_centres = (
-        rows.centres[:, ttc_steps, None] + velocity[:, :, None] * offset_s[None, None, :, None]
+    moving = speeds[:, ttc_steps] >= STOPPED_SPEED  # slower events are skipped without listing
+    first_flat = rows.first_contacts(
+        len(ttc_steps), velocity, projection_offsets(rows.interval_s), offsets, moving
     )
-
-    def projected_at(r, q):
-        t, k = np.divmod(q, d)
-        return projected_boxes(ego_boxes[r, t], velocity[r, t], offset_s[k])
-
-    event_frames = (ttc_steps[:, None] + offsets[None, :]).reshape(-1)
-    events = rows.box_contacts(
-        projected_at, projected_centres.reshape(rows.num_rows, -1, 2), event_frames
-    ).reshape(rows.num_rows, len(ttc_steps), d, -1)
-    events &= (speeds[:, ttc_steps] >= STOPPED_SPEED)[:, :, None, None]
-    first_flat = first_event(events)
     first_violates = np.zeros(first_flat.shape, dtype=bool)
     p_idx, n_idx = np.nonzero(first_flat >= 0)
     if len(p_idx):

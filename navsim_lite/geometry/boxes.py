@@ -105,39 +105,103 @@ def _projection_separates(a, b, axis_x, axis_y) -> bool:
 
 
 @njit(cache=True)
+def _rectangle_pair_overlaps(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating axes of two rectangles ``(4, 2)``: the normals (-dy, dx) of edges 0 -> 1 and 1 -> 2 of
+    each (all four axes are checked, as the vectorised form does)."""
+    overlap = True
+    for rectangle in (a, b):
+        for e in range(2):
+            dx = rectangle[e + 1, 0] - rectangle[e, 0]
+            dy = rectangle[e + 1, 1] - rectangle[e, 1]
+            if _projection_separates(a, b, -dy, dx):
+                overlap = False
+    return overlap
+
+
+@njit(cache=True)
 def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = np.empty(len(a), dtype=np.bool_)
     for i in range(len(a)):
-        overlap = True
-        for rectangle in (a[i], b[i]):
-            for e in range(2):  # normals (-dy, dx) of the edges 0 -> 1 and 1 -> 2
-                dx = rectangle[e + 1, 0] - rectangle[e, 0]
-                dy = rectangle[e + 1, 1] - rectangle[e, 1]
-                if _projection_separates(a[i], b[i], -dy, dx):
-                    overlap = False
-        out[i] = overlap
+        out[i] = _rectangle_pair_overlaps(a[i], b[i])
     return out
 
 
 @njit(cache=True)
-def circles_touch(centres, radius, usable, frames, group, query_centres, query_radius: float) -> np.ndarray:
-    """``(R, Q, N)``: the circle of radius ``query_radius`` about ``query_centres[r, q]`` meets the circle of
-    object n (``centres (G, F, N, 2)``, ``radius (G, F, N)``, ``usable (G, F, N)``) in frame ``frames[q]`` of
-    group ``group[r]``, with a 1e-6 m margin; objects that are not usable never do."""
-    num_rows, num_queries = query_centres.shape[:2]
-    num_objects = centres.shape[2]
-    out = np.zeros((num_rows, num_queries, num_objects), dtype=np.bool_)
+def first_box_contacts(
+    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+    corners, centres, radius, usable, group,
+):  # fmt: skip
+    """``(R, N)``: for each row and object of its scene, the first event ``t * D + d`` (-1: none) at which
+    the ego box of step t, moved by ``velocity[r, t] * offsets_s[d]``, touches the object's box of frame
+    ``t + frame_offsets[d]``, visiting events in (t, d) order and only steps where ``active[r, t]``.
+
+    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
+    ``ego_radius``. Objects: ``corners (G, F, N, 4, 2)``, ``centres (G, F, N, 2)``, bounding-circle
+    ``radius (G, F, N)``, ``usable (G, F, N)``; row r is in group ``group[r]``. A pair is a contact when the
+    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
+    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Pairs whose
+    swept extents are apart are skipped whole. NC is the case D = 1 with no offset; TTC projects the ego
+    straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    num_rows, num_steps = ego_centres.shape[:2]
+    num_groups, num_frames, num_objects = usable.shape
+    num_offsets = len(offsets_s)
+    # per object: the box of its usable centres, grown by its largest radius
+    extent = np.empty((num_groups, num_objects, 4))
+    for g in range(num_groups):
+        for n in range(num_objects):
+            extent[g, n, 0] = extent[g, n, 1] = np.inf
+            extent[g, n, 2] = extent[g, n, 3] = -np.inf
+            for f in range(num_frames):
+                if usable[g, f, n]:
+                    reach = radius[g, f, n] + ego_radius + 1e-3  # wider than the circle test's margin
+                    extent[g, n, 0] = min(extent[g, n, 0], centres[g, f, n, 0] - reach)
+                    extent[g, n, 1] = min(extent[g, n, 1], centres[g, f, n, 1] - reach)
+                    extent[g, n, 2] = max(extent[g, n, 2], centres[g, f, n, 0] + reach)
+                    extent[g, n, 3] = max(extent[g, n, 3], centres[g, f, n, 1] + reach)
+    out = np.full((num_rows, num_objects), -1, dtype=np.int64)
+    moved = np.empty((4, 2))
     for r in range(num_rows):
         g = group[r]
-        for q in range(num_queries):
-            f = frames[q]
-            x, y = query_centres[r, q, 0], query_centres[r, q, 1]
-            for n in range(num_objects):
-                if usable[g, f, n]:
-                    dx = x - centres[g, f, n, 0]
-                    dy = y - centres[g, f, n, 1]
-                    reach = query_radius + radius[g, f, n] + 1e-6
-                    out[r, q, n] = dx * dx + dy * dy <= reach * reach
+        min_x = min_y = np.inf
+        max_x = max_y = -np.inf
+        for t in range(num_steps):
+            if active[r, t]:
+                for d in range(num_offsets):
+                    x = ego_centres[r, t, 0] + velocity[r, t, 0] * offsets_s[d]
+                    y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
+                    min_x, max_x = min(min_x, x), max(max_x, x)
+                    min_y, max_y = min(min_y, y), max(max_y, y)
+        for n in range(num_objects):
+            if (
+                max_x < extent[g, n, 0]
+                or extent[g, n, 2] < min_x
+                or max_y < extent[g, n, 1]
+                or extent[g, n, 3] < min_y
+            ):
+                continue
+            found = -1
+            for t in range(num_steps):
+                if not active[r, t]:
+                    continue
+                for d in range(num_offsets):
+                    f = t + frame_offsets[d]
+                    if not usable[g, f, n]:
+                        continue
+                    vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
+                    dx = ego_centres[r, t, 0] + vx - centres[g, f, n, 0]
+                    dy = ego_centres[r, t, 1] + vy - centres[g, f, n, 1]
+                    reach = ego_radius + radius[g, f, n] + 1e-6
+                    if dx * dx + dy * dy > reach * reach:
+                        continue
+                    for v in range(4):
+                        moved[v, 0] = ego_boxes[r, t, v, 0] + vx
+                        moved[v, 1] = ego_boxes[r, t, v, 1] + vy
+                    if _rectangle_pair_overlaps(moved, corners[g, f, n]):
+                        found = t * num_offsets + d
+                        break
+                if found >= 0:
+                    break
+            out[r, n] = found
     return out
 
 

@@ -14,6 +14,11 @@ from numba import njit
 
 # Below this many query points the exact test on the bounding-box candidates is cheaper than the raster.
 RASTER_MIN_POINTS = 4096
+# The scorer's packed rasters (`PackedPolygons`): built for every polygon of a scene at once, so coarser
+# than `PolygonIndex`'s (a 100 m x 100 m box gets 0.4 m cells) and only for queries of many points.
+RASTER_MAX_CELLS = 1 << 16
+SCORER_RASTER_MIN_POINTS = 16384
+GRID_CELL_M = 4.0  # cell of the scorer's candidate grid (`_build_grid`): a few polygons per cell
 _RASTER_MAX_CELLS = 1 << 18
 _RASTER_MIN_CELL_M = 0.05
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
@@ -73,15 +78,6 @@ def _inside_banded(px: float, py: float, k: int, bands) -> bool:
     return _strictly_inside(
         px, py, edges, band_members, band_start[flat_band], band_count[flat_band], edge_start[k]
     )
-
-
-@njit(cache=True)
-def _contains_in_bands(owner: np.ndarray, points: np.ndarray, bands) -> np.ndarray:
-    """Strict test of point i ``points (U, 2)`` against flat polygon ``owner[i]``."""
-    out = np.empty(len(points), dtype=np.bool_)
-    for i in range(len(points)):
-        out[i] = _inside_banded(points[i, 0], points[i, 1], owner[i], bands)
-    return out
 
 
 @njit(cache=True)
@@ -230,73 +226,359 @@ def pad_concatenate(arrays: list[np.ndarray], fill) -> np.ndarray:
     return out
 
 
-def polygon_bands(polygon) -> tuple[np.ndarray, bool, float, float, np.ndarray, np.ndarray]:
-    """Band structure of one polygon for the exact test: its edges ``(E, 2, 2)`` (axes swapped if the bands
-    run along x), whether swapped, the band origin and height, and per band the member edge indices
-    ``(SLABS, W)`` with their counts ``(SLABS,)``. Bands run across the y-range, or the x-range with the axes
-    swapped (a reflection keeps inside and outside), whichever puts fewer edges in the fullest band."""
-    edges = np.concatenate([_ring_edges(r) for r in polygon.rings])
-    best = None
-    for swap in (False, True):
-        oriented = edges[..., ::-1] if swap else edges
-        low, high = oriented[..., 1].min(), oriented[..., 1].max()
-        height = (high - low) / SLABS if high > low else 1.0
-        first = np.clip(np.floor((oriented[:, :, 1].min(axis=1) - low) / height), 0, SLABS - 1)
-        last = np.clip(np.floor((oriented[:, :, 1].max(axis=1) - low) / height), 0, SLABS - 1)
-        bands = np.arange(SLABS)[:, None]
-        membership = (first[None] <= bands) & (last[None] >= bands)  # (SLABS, E)
-        counts = membership.sum(axis=1)
-        if best is None or counts.max() < best[0]:
-            members = np.argsort(~membership, axis=1, kind="stable")[:, : max(1, counts.max())]
-            best = (counts.max(), oriented, swap, low, height, members.astype(np.int32), counts)
-    return best[1:]
+@njit(cache=True)
+def _build_bands(vertices, ring_sizes, rings_per_polygon):
+    """Edges and band structure of K polygons given as flat rings (``vertices (V, 2)``, ``ring_sizes``,
+    ``rings_per_polygon (K,)``, exterior first): see `PackedPolygons`. Bands run across the y-range, or
+    across the x-range with the axes swapped (a reflection keeps inside and outside), whichever puts fewer
+    edges in the fullest band; each band lists, in edge order, the edges whose y-range meets it."""
+    num_polygons = len(rings_per_polygon)
+    edges = np.empty((len(vertices), 2, 2))
+    swap = np.zeros(num_polygons, dtype=np.bool_)
+    band_low = np.zeros(num_polygons)
+    band_height = np.ones(num_polygons)
+    edge_start = np.zeros(num_polygons, dtype=np.int64)
+    edge_count = np.zeros(num_polygons, dtype=np.int64)
+    band_count = np.zeros((num_polygons, SLABS), dtype=np.int64)
+    bounds = np.empty((num_polygons, 4))
+    first_band = np.zeros(len(vertices), dtype=np.int64)
+    last_band = np.zeros(len(vertices), dtype=np.int64)
+    ring = vertex = e = 0
+    for k in range(num_polygons):
+        edge_start[k] = e
+        for j in range(rings_per_polygon[k]):
+            n = ring_sizes[ring]
+            for i in range(n):
+                a, b = vertex + i, vertex + (i + 1) % n
+                edges[e, 0, 0], edges[e, 0, 1] = vertices[a, 0], vertices[a, 1]
+                edges[e, 1, 0], edges[e, 1, 1] = vertices[b, 0], vertices[b, 1]
+                e += 1
+            if j == 0:  # the bounds are the exterior's
+                for axis in range(2):
+                    bounds[k, axis] = vertices[vertex : vertex + n, axis].min()
+                    bounds[k, 2 + axis] = vertices[vertex : vertex + n, axis].max()
+            vertex += n
+            ring += 1
+        start, stop = edge_start[k], e
+        edge_count[k] = stop - start
+        fullest = -1
+        counts = np.zeros(SLABS, dtype=np.int64)
+        for swapped in (False, True):
+            axis = 0 if swapped else 1
+            low, high = np.inf, -np.inf
+            for w in range(start, stop):
+                for end in range(2):
+                    low, high = min(low, edges[w, end, axis]), max(high, edges[w, end, axis])
+            height = (high - low) / SLABS if high > low else 1.0
+            counts[:] = 0
+            for w in range(start, stop):
+                lo, hi = min(edges[w, 0, axis], edges[w, 1, axis]), max(edges[w, 0, axis], edges[w, 1, axis])
+                first = int(min(max(np.floor((lo - low) / height), 0.0), SLABS - 1.0))
+                last = int(min(max(np.floor((hi - low) / height), 0.0), SLABS - 1.0))
+                counts[first : last + 1] += 1
+            if fullest < 0 or counts.max() < fullest:
+                fullest = counts.max()
+                swap[k], band_low[k], band_height[k] = swapped, low, height
+                band_count[k] = counts
+                for w in range(start, stop):
+                    lo = min(edges[w, 0, axis], edges[w, 1, axis])
+                    hi = max(edges[w, 0, axis], edges[w, 1, axis])
+                    first_band[w] = int(min(max(np.floor((lo - low) / height), 0.0), SLABS - 1.0))
+                    last_band[w] = int(min(max(np.floor((hi - low) / height), 0.0), SLABS - 1.0))
+        if swap[k]:
+            for w in range(start, stop):
+                for end in range(2):
+                    edges[w, end, 0], edges[w, end, 1] = edges[w, end, 1], edges[w, end, 0]
+    band_start = np.zeros((num_polygons, SLABS), dtype=np.int64)
+    members = np.empty(band_count.sum(), dtype=np.int32)
+    m = 0
+    for k in range(num_polygons):
+        start = edge_start[k]
+        for band in range(SLABS):
+            band_start[k, band] = m
+            for w in range(start, start + edge_count[k]):
+                if first_band[w] <= band <= last_band[w]:
+                    members[m] = w - start
+                    m += 1
+    return edges, swap, band_low, band_height, edge_start, edge_count, band_start, band_count, members, bounds
+
+
+def _band_structure(polygons) -> tuple[np.ndarray, ...]:
+    """`_build_bands` of a list of `Polygon`."""
+    rings = [ring for polygon in polygons for ring in polygon.rings]
+    vertices = np.concatenate(rings).astype(np.float64, copy=False) if rings else np.zeros((0, 2))
+    ring_sizes = np.array([len(ring) for ring in rings], dtype=np.int64)
+    rings_per_polygon = np.array([len(polygon.rings) for polygon in polygons], dtype=np.int64)
+    return _build_bands(vertices, ring_sizes, rings_per_polygon)
+
+
+@njit(cache=True)
+def _raster_frame(bounds, swapped, max_cells, min_cell):
+    """Origin (x, y), cell size, width and height of the raster of one polygon in its band frame."""
+    if swapped:
+        min_x, min_y, max_x, max_y = bounds[1], bounds[0], bounds[3], bounds[2]
+    else:
+        min_x, min_y, max_x, max_y = bounds[0], bounds[1], bounds[2], bounds[3]
+    area = max(max_x - min_x, min_cell) * max(max_y - min_y, min_cell)
+    cell = max(np.sqrt(area / max_cells), min_cell)
+    width = int(np.ceil((max_x - min_x) / cell)) + 3
+    height = int(np.ceil((max_y - min_y) / cell)) + 3
+    return min_x - cell, min_y - cell, cell, width, height
+
+
+@njit(cache=True)
+def _build_rasters(edges, edge_start, edge_count, swap, bounds, max_cells, min_cell):
+    """Per flat polygon a raster of its bounding box (in its band frame) whose cells are _INSIDE or
+    _OUTSIDE only where every point of the cell is: a cell that any edge passes within a margin of is
+    _UNKNOWN, and every other cell takes the crossing parity of its centre. The margin (a thousandth of a
+    cell) dwarfs the rounding of the cell arithmetic, so a lookup never decides a point the exact test
+    could decide otherwise. Returns the flat classes and per polygon origin (P, 2), cell, width, height
+    and start into the classes."""
+    num = len(edge_count)
+    origin = np.zeros((num, 2))
+    cell = np.ones(num)
+    width = np.zeros(num, dtype=np.int64)
+    height = np.zeros(num, dtype=np.int64)
+    start = np.zeros(num, dtype=np.int64)
+    total = 0
+    for k in range(num):
+        if edge_count[k] == 0:
+            continue
+        origin[k, 0], origin[k, 1], cell[k], width[k], height[k] = _raster_frame(
+            bounds[k], swap[k], max_cells, min_cell
+        )
+        start[k] = total
+        total += width[k] * height[k]
+    classes = np.empty(total, dtype=np.uint8)
+    crossings = np.empty(max(edge_count.max(), 1) if num else 1)
+    for k in range(num):
+        n, size, w0 = edge_count[k], cell[k], edge_start[k]
+        if n == 0:
+            continue
+        ox, oy, cols, rows = origin[k, 0], origin[k, 1], width[k], height[k]
+        grid = classes[start[k] : start[k] + cols * rows].reshape(rows, cols)
+        for j in range(rows):
+            cy = (j + 0.5) * size
+            m = 0
+            for w in range(w0, w0 + n):
+                ay, by = edges[w, 0, 1] - oy, edges[w, 1, 1] - oy
+                if (ay > cy) != (by > cy):
+                    ax, bx = edges[w, 0, 0] - ox, edges[w, 1, 0] - ox
+                    crossings[m] = ax + (cy - ay) * (bx - ax) / (by - ay)
+                    m += 1
+            ordered = np.sort(crossings[:m])
+            left = 0  # crossings at or left of the cell centre
+            for i in range(cols):
+                cx = (i + 0.5) * size
+                while left < m and ordered[left] <= cx:
+                    left += 1
+                grid[j, i] = _INSIDE if (m - left) % 2 == 1 else _OUTSIDE
+        margin = size * 1e-3
+        for w in range(w0, w0 + n):
+            ax, ay = edges[w, 0, 0] - ox, edges[w, 0, 1] - oy
+            bx, by = edges[w, 1, 0] - ox, edges[w, 1, 1] - oy
+            low_y, high_y = min(ay, by), max(ay, by)
+            low_x, high_x = min(ax, bx), max(ax, bx)
+            first_row = max(int(np.floor((low_y - margin) / size)), 0)
+            last_row = min(int(np.floor((high_y + margin) / size)), rows - 1)
+            for j in range(first_row, last_row + 1):
+                y0, y1 = max(low_y, j * size - margin), min(high_y, (j + 1) * size + margin)
+                if ay == by:
+                    x0, x1 = low_x, high_x
+                else:
+                    x0 = ax + (y0 - ay) * (bx - ax) / (by - ay)
+                    x1 = ax + (y1 - ay) * (bx - ax) / (by - ay)
+                    x0, x1 = max(min(x0, x1), low_x), min(max(x0, x1), high_x)
+                first_col = max(int(np.floor((x0 - margin) / size)), 0)
+                last_col = min(int(np.floor((x1 + margin) / size)), cols - 1)
+                grid[j, first_col : last_col + 1] = _UNKNOWN
+    return classes, origin, cell, width, height, start
+
+
+@njit(cache=True)
+def _grid_entries(bounds, relevant, cell, origin, width, height, base, cursor, entries):
+    """With empty ``entries``: count into ``cursor[c + 1]`` the polygons of each cell; else write them at
+    ``cursor[c]`` onwards."""
+    fill = len(entries) > 0
+    for g in range(relevant.shape[0]):
+        for k in range(relevant.shape[1]):
+            if not relevant[g, k]:
+                continue
+            first_col = int(np.floor((bounds[g, k, 0] - origin[g, 0]) / cell))
+            last_col = min(int(np.floor((bounds[g, k, 2] - origin[g, 0]) / cell)), width[g] - 1)
+            first_row = int(np.floor((bounds[g, k, 1] - origin[g, 1]) / cell))
+            last_row = min(int(np.floor((bounds[g, k, 3] - origin[g, 1]) / cell)), height[g] - 1)
+            for row in range(first_row, last_row + 1):
+                for col in range(first_col, last_col + 1):
+                    c = base[g] + row * width[g] + col
+                    if fill:
+                        entries[cursor[c]] = k
+                        cursor[c] += 1
+                    else:
+                        cursor[c + 1] += 1
+
+
+@njit(cache=True)
+def _build_grid(bounds, relevant, cell):
+    """Per group a uniform grid over the bounding boxes of its ``relevant (G, K)`` polygons, each cell
+    listing the polygons whose box meets it (CSR: ``entries[cell_start[c]:cell_start[c + 1]]``, cell c =
+    ``base[g] + row * width[g] + col``). A point strictly inside a polygon's box lies in a cell that
+    lists the polygon, since the cell index is a monotone function of the coordinates."""
+    num_groups, num_polygons = relevant.shape
+    origin = np.zeros((num_groups, 2))
+    width = np.zeros(num_groups, dtype=np.int64)
+    height = np.zeros(num_groups, dtype=np.int64)
+    base = np.zeros(num_groups, dtype=np.int64)
+    total = 0
+    for g in range(num_groups):
+        min_x = min_y = np.inf
+        max_x = max_y = -np.inf
+        for k in range(num_polygons):
+            if relevant[g, k]:
+                min_x, min_y = min(min_x, bounds[g, k, 0]), min(min_y, bounds[g, k, 1])
+                max_x, max_y = max(max_x, bounds[g, k, 2]), max(max_y, bounds[g, k, 3])
+        base[g] = total
+        if min_x > max_x:
+            continue
+        origin[g, 0], origin[g, 1] = min_x, min_y
+        width[g] = int(np.floor((max_x - min_x) / cell)) + 1
+        height[g] = int(np.floor((max_y - min_y) / cell)) + 1
+        total += width[g] * height[g]
+    counts = np.zeros(total + 1, dtype=np.int64)
+    _grid_entries(bounds, relevant, cell, origin, width, height, base, counts, counts[:0].astype(np.int32))
+    cell_start = np.cumsum(counts)
+    entries = np.empty(cell_start[-1], dtype=np.int32)
+    _grid_entries(bounds, relevant, cell, origin, width, height, base, cell_start[:-1].copy(), entries)
+    return origin, width, height, base, cell_start, entries, cell
+
+
+@njit(cache=True)
+def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, use_raster):
+    """``(R, T, 5)`` per step of each row, from strict containment in the polygons of its group: multiple
+    lanes (more than one lane polygon holds a corner and none holds all four), non-drivable area (a corner
+    in no drivable polygon), oncoming traffic (the centre in no on-route lane polygon), centre in an
+    intersection, rear axle in an intersection. ``coords (R, T, 5, 2)``: corners FL, RL, RR, FR and
+    centre; ``rear_axles (R, T, 2)``; ``masks (4, G, K)``: lane, drivable, on-route, intersection;
+    ``bounds (G, K, 4)``; ``grid``: `_build_grid` of the polygons that any flag reads.
+
+    Each point is tested only against the polygons its grid cell lists, and only where a flag reads the
+    answer: bounding box, raster (where ``use_raster``), exact test for the rest. The test is written
+    out in the loop (not a helper taking the array tuples), which compiles to far faster code."""
+    num_rows, num_steps = coords.shape[:2]
+    num_polygons = bounds.shape[1]
+    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, grid_cell = grid
+    classes, raster_origin, raster_cell, raster_width, raster_height, raster_start = rasters
+    swap = bands[0]
+    out = np.zeros((num_rows, num_steps, 5), dtype=np.bool_)
+    lane_ids = np.empty(4 * num_polygons + 1, dtype=np.int64)  # lanes holding some corner, and how many
+    lane_corners = np.empty(4 * num_polygons + 1, dtype=np.int64)
+    for r in range(num_rows):
+        g = group[r]
+        for t in range(num_steps):
+            num_lanes = corners_on_drivable = 0
+            on_route = in_intersection = rear_in_intersection = False
+            for point in range(6):  # 4 corners, centre, rear axle
+                if point < 5:
+                    px, py = coords[r, t, point, 0], coords[r, t, point, 1]
+                else:
+                    px, py = rear_axles[r, t, 0], rear_axles[r, t, 1]
+                col = np.floor((px - grid_origin[g, 0]) / grid_cell)
+                row = np.floor((py - grid_origin[g, 1]) / grid_cell)
+                if not (0 <= col < grid_width[g] and 0 <= row < grid_height[g]):
+                    continue
+                cell = grid_base[g] + int(row) * grid_width[g] + int(col)
+                on_drivable = False
+                for e in range(cell_start[cell], cell_start[cell + 1]):
+                    k = entries[e]
+                    if point < 4:
+                        wanted = masks[0, g, k] or (masks[1, g, k] and not on_drivable)
+                    elif point == 4:
+                        wanted = (masks[2, g, k] and not on_route) or (masks[3, g, k] and not in_intersection)
+                    else:
+                        wanted = masks[3, g, k] and not rear_in_intersection
+                    if not wanted:
+                        continue
+                    if not (
+                        bounds[g, k, 0] < px < bounds[g, k, 2] and bounds[g, k, 1] < py < bounds[g, k, 3]
+                    ):
+                        continue
+                    flat = g * num_polygons + k
+                    found = _UNKNOWN
+                    if use_raster:
+                        qx, qy = (py, px) if swap[flat] else (px, py)
+                        raster_col = int((qx - raster_origin[flat, 0]) / raster_cell[flat])
+                        raster_row = int((qy - raster_origin[flat, 1]) / raster_cell[flat])
+                        if 0 <= raster_col < raster_width[flat] and 0 <= raster_row < raster_height[flat]:
+                            found = classes[raster_start[flat] + raster_row * raster_width[flat] + raster_col]
+                    if found == _OUTSIDE or (found == _UNKNOWN and not _inside_banded(px, py, flat, bands)):
+                        continue
+                    if point < 4:
+                        on_drivable |= masks[1, g, k]
+                        if masks[0, g, k]:
+                            seen = 0
+                            while seen < num_lanes and lane_ids[seen] != k:
+                                seen += 1
+                            if seen == num_lanes:
+                                lane_ids[seen], lane_corners[seen] = k, 0
+                                num_lanes += 1
+                            lane_corners[seen] += 1
+                    elif point == 4:
+                        on_route |= masks[2, g, k]
+                        in_intersection |= masks[3, g, k]
+                    else:
+                        rear_in_intersection = True
+                corners_on_drivable += on_drivable
+            holds_all = False
+            for i in range(num_lanes):
+                holds_all |= lane_corners[i] == 4
+            out[r, t, 0] = num_lanes > 1 and not holds_all
+            out[r, t, 1] = corners_on_drivable < 4
+            out[r, t, 2] = not on_route
+            out[r, t, 3] = in_intersection
+            out[r, t, 4] = rear_in_intersection
+    return out
 
 
 class PackedPolygons:
     """Polygons of several groups (scenes) padded into one array set, for containment queries where each
     point is tested only against its own group's polygons, all groups at once.
 
-    ``contains(points (R, M, 2), group (R,)) -> (R, M, K)`` strict containment in polygon k of group
-    ``group[r]`` (False for padding). Bounding boxes pick the candidate (point, polygon) pairs; with many
-    candidates per polygon a per-polygon raster settles all but the near-edge pairs; the rest take the exact
-    crossing test, which visits only the edges of the point's band of the polygon (an edge can only be
-    crossed by, or hold, a point whose y lies in the edge's y-range)."""
+    Bounding boxes pick the candidate (point, polygon) pairs; with many points a per-polygon raster
+    settles all but the near-edge pairs (`_build_rasters`, built once per pack on first need); the rest
+    take the exact crossing test, which visits only the edges of the point's band of the polygon (an edge
+    can only be crossed by, or hold, a point whose y lies in the edge's y-range).
 
-    def __init__(self, groups: list[list], bands: list[list] | None = None, indexes: list | None = None):
-        """``bands[s][k]``: `polygon_bands` of polygon k of group s and ``indexes[s]``: the `PolygonIndex` of
-        group s (holding its rasters), if already built (both are cached per map).
+    Polygon-level arrays are ``(G, K)`` (bands ``(G, K, SLABS)``); the edges ``(total, 2, 2)`` (in each
+    polygon's band frame) and the band member lists ``(total,)`` are unpadded, found through
+    ``edge_start`` and ``band_start``, so that concatenating packs copies only real edges. Everything is
+    built by one compiled pass over the flat rings (`_build_bands`), so packing a scene's map costs well
+    under a millisecond."""
 
-        Polygon-level arrays are ``(G, K)`` (bands ``(G, K, SLABS)``); the edges ``(total, 2, 2)`` and the band
-        member lists ``(total,)`` are unpadded, found through ``edge_start`` and ``band_start``, so that
-        concatenating packs copies only real edges."""
-        bands = bands or [[polygon_bands(p) for p in g] for g in groups]
-        self.num_groups = len(groups)
-        self.num_polygons = max([len(g) for g in groups] + [1])
-        shape = (self.num_groups, self.num_polygons)
-        self.bounds = np.tile(np.array([np.inf, np.inf, -np.inf, -np.inf]), (*shape, 1))
-        self.swap = np.zeros(shape, dtype=bool)
-        self.band_low = np.zeros(shape)
-        self.band_height = np.ones(shape)
-        self.edge_start = np.zeros(shape, dtype=np.int64)
-        self.band_start = np.zeros((*shape, SLABS), dtype=np.int64)
-        self.band_count = np.zeros((*shape, SLABS), dtype=np.int64)
-        edges_list, members_list = [np.zeros((0, 2, 2))], [np.zeros(0, dtype=np.int32)]
-        num_edges = num_members = 0
-        for s, group in enumerate(groups):
-            for k, polygon in enumerate(group):
-                edges, swap, low, height, members, counts = bands[s][k]
-                self.bounds[s, k] = polygon.bounds()
-                self.swap[s, k], self.band_low[s, k], self.band_height[s, k] = swap, low, height
-                self.edge_start[s, k] = num_edges
-                self.band_start[s, k] = num_members + np.cumsum(counts) - counts
-                self.band_count[s, k] = counts
-                edges_list.append(edges)
-                members_list.append(members[np.arange(members.shape[1])[None, :] < counts[:, None]])
-                num_edges += len(edges)
-                num_members += int(counts.sum())
-        self.edges = np.concatenate(edges_list).astype(np.float64, copy=False)
-        self.band_members = np.concatenate(members_list).astype(np.int32, copy=False)
-        self.indexes = indexes or [PolygonIndex(group) for group in groups]
+    def __init__(self, groups: list[list]):
+        """``groups[s]``: the `Polygon` list of group s."""
+        packs = [self._single(group) for group in groups]
+        if len(packs) == 1:
+            self.__dict__.update(packs[0].__dict__)
+        else:
+            self.__dict__.update(PackedPolygons.concatenate(packs).__dict__)
+
+    @classmethod
+    def _single(cls, polygons) -> PackedPolygons:
+        out = cls.__new__(cls)
+        (edges, swap, band_low, band_height, edge_start, edge_count, band_start, band_count, members,
+         bounds) = _band_structure(polygons)  # fmt: skip
+        out.num_groups, out.num_polygons = 1, max(len(polygons), 1)
+        padded = {"swap": (swap, False), "band_low": (band_low, 0.0), "band_height": (band_height, 1.0),
+                  "edge_start": (edge_start, 0), "edge_count": (edge_count, 0),
+                  "band_start": (band_start, 0), "band_count": (band_count, 0)}  # fmt: skip
+        for name, (values, fill) in padded.items():
+            array = np.full((1, out.num_polygons, *values.shape[1:]), fill, dtype=values.dtype)
+            array[0, : len(values)] = values
+            setattr(out, name, array)
+        out.bounds = np.tile(np.array([np.inf, np.inf, -np.inf, -np.inf]), (1, out.num_polygons, 1))
+        out.bounds[0, : len(bounds)] = bounds
+        out.edges, out.band_members = edges, members
+        return out
 
     @classmethod
     def concatenate(cls, packs: list[PackedPolygons]) -> PackedPolygons:
@@ -312,13 +594,13 @@ class PackedPolygons:
         edge_base = np.cumsum([0] + [len(p.edges) for p in packs[:-1]])
         member_base = np.cumsum([0] + [len(p.band_members) for p in packs[:-1]])
         out.edge_start = pad_concatenate([p.edge_start + b for p, b in zip(packs, edge_base, strict=True)], 0)
+        out.edge_count = pad_concatenate([p.edge_count for p in packs], 0)
         out.band_start = pad_concatenate(
             [p.band_start + b for p, b in zip(packs, member_base, strict=True)], 0
         )
         out.band_count = pad_concatenate([p.band_count for p in packs], 0)
         out.edges = np.concatenate([p.edges for p in packs])
         out.band_members = np.concatenate([p.band_members for p in packs])
-        out.indexes = [index for p in packs for index in p.indexes]
         return out
 
     @property
@@ -334,74 +616,56 @@ class PackedPolygons:
             )  # fmt: skip
         return flat
 
-    def _exact(self, group: np.ndarray, polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Exact strict test of pairs (point i, polygon ``polygon[i]`` of group ``group[i]``)."""
-        owner = group * self.num_polygons + polygon  # flat (group, polygon)
-        return _contains_in_bands(owner, np.ascontiguousarray(points, dtype=np.float64), self.band_arrays)
+    @property
+    def rasters(self) -> tuple[np.ndarray, ...]:
+        """The per-polygon rasters (`_build_rasters`), built on first use."""
+        rasters = getattr(self, "_rasters", None)
+        if rasters is None:
+            rasters = self._rasters = _build_rasters(
+                self.edges, self.edge_start.reshape(-1), self.edge_count.reshape(-1), self.swap.reshape(-1),
+                self.bounds.reshape(-1, 4), float(RASTER_MAX_CELLS), _RASTER_MIN_CELL_M,
+            )  # fmt: skip
+        return rasters
+
+    def _rasters_for(self, num_points: int) -> tuple[tuple, bool]:
+        """The rasters and whether to use them: only for queries of many points (building them costs more
+        than the exact test of a few hundred points)."""
+        if num_points >= SCORER_RASTER_MIN_POINTS:
+            return self.rasters, True
+        return _NO_RASTERS, False
 
     def contains(
         self, points: np.ndarray, group: np.ndarray, relevant: np.ndarray | None = None
     ) -> np.ndarray:
-        """``relevant (R or 1, C, K)``: the pairs worth testing, per class of ``M // C`` consecutive points (C
-        divides M); the others report False. None: all pairs."""
+        """``(R, M, K)``: point m of row r ``points (R, M, 2)`` strictly inside polygon k of group
+        ``group[r]`` (False for padding). ``relevant (R or 1, C, K)``: the pairs worth testing, per class of
+        ``M // C`` consecutive points (C divides M); the others report False. None: all pairs."""
         points = np.asarray(points, dtype=np.float64)
         group = np.asarray(group, dtype=np.int64)
         if relevant is None:
             relevant = np.ones((1, 1, self.num_polygons), dtype=bool)
         if points.shape[1] % relevant.shape[1]:
             raise ValueError(f"{relevant.shape[1]} point classes do not divide {points.shape[1]} points")
-        if self.num_groups == 1 and points.shape[0] * points.shape[1] >= RASTER_MIN_POINTS:
-            return self._contains_single_group(points, relevant)
         return _contains_grouped(points, group, np.ascontiguousarray(relevant), self.bounds, self.band_arrays)
 
-    def _contains_single_group(self, points: np.ndarray, relevant: np.ndarray) -> np.ndarray:
-        """Many points ``(R, M, 2)`` of one group: per polygon, the relevant point columns (a view when they
-        are contiguous), a bounding-box filter, the raster away from the boundary and the exact test for
-        the rest. The coordinates are split into contiguous column-major x and y arrays once."""
-        num_rows, num_columns = points.shape[:2]
-        out = np.zeros((num_columns, num_rows, self.num_polygons), dtype=bool)
-        xs = np.ascontiguousarray(points[..., 0].T)  # (M, R)
-        ys = np.ascontiguousarray(points[..., 1].T)
-        relevant = np.repeat(relevant, num_columns // relevant.shape[1], axis=1)  # (R or 1, M, K)
-        index = self.indexes[0]
-        for k in range(len(index)):
-            if relevant.shape[0] == 1:
-                columns = np.flatnonzero(relevant[0, :, k])
-                if len(columns) == 0:
-                    continue
-                block = slice(columns[0], columns[-1] + 1)
-                contiguous = columns[-1] - columns[0] + 1 == len(columns)
-                selection = block if contiguous else columns
-                row_mask = None
-            else:
-                columns, block, selection = np.arange(num_columns), slice(None), slice(None)
-                row_mask = relevant[:, :, k].T.reshape(-1)
-                contiguous = True
-            x, y = xs[selection].reshape(-1), ys[selection].reshape(-1)
-            min_x, min_y, max_x, max_y = self.bounds[0, k]
-            mask = x > min_x
-            mask &= x < max_x
-            mask &= y > min_y
-            mask &= y < max_y
-            if row_mask is not None:
-                mask &= row_mask
-            candidates = np.flatnonzero(mask)
-            found = np.zeros(len(x), dtype=bool)
-            if len(candidates) >= RASTER_MIN_POINTS:
-                raster = index._raster(k)
-                cols = ((x[candidates] - raster.origin[0]) / raster.cell).astype(np.int64)
-                rows = ((y[candidates] - raster.origin[1]) / raster.cell).astype(np.int64)
-                classes = raster.classes[rows, cols]
-                found[candidates[classes == _INSIDE]] = True
-                candidates = candidates[classes == _UNKNOWN]
-            polygon = np.full(len(candidates), k, dtype=np.int64)
-            pairs = np.stack([x[candidates], y[candidates]], axis=-1)
-            found[candidates] = self._exact(np.zeros_like(polygon), polygon, pairs)
-            if contiguous:
-                out[block, :, k] = found.reshape(-1, num_rows)
-            else:
-                out[columns, :, k] = found.reshape(-1, num_rows)
-        return out.transpose(1, 0, 2)
+    def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
+        """`_area_flags` of ego footprints ``coords (R, T, 5, 2)`` and ``rear_axles (R, T, 2)``, row r in
+        group ``group[r]``; ``masks (4, G, K)``: lane, drivable, on-route and intersection polygons."""
+        coords = np.ascontiguousarray(coords, dtype=np.float64)
+        masks = np.ascontiguousarray(masks)
+        grid = getattr(self, "_grid", None)
+        if grid is None or not np.array_equal(grid[0], masks):
+            relevant = masks[0] | masks[1] | masks[3]
+            grid = self._grid = (masks.copy(), _build_grid(self.bounds, relevant, GRID_CELL_M))
+        rasters, use_raster = self._rasters_for(coords.shape[0] * coords.shape[1] * 6)
+        return _area_flags(
+            coords, np.ascontiguousarray(rear_axles, dtype=np.float64), np.asarray(group, dtype=np.int64),
+            self.bounds, masks, self.band_arrays, grid[1], rasters, use_raster,
+        )  # fmt: skip
+
+
+_NO_RASTERS = (np.zeros(0, dtype=np.uint8), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64),
+               np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))  # fmt: skip
 
 
 # The even-odd family: plain point-in-polygon and distance tests for the planner (boundary points fall

@@ -96,11 +96,7 @@ class ScenePack:
             stopped=stopped,
             types=types,
             tokens=[scene.observations.tokens for scene in scenes],
-            polygons=PackedPolygons(
-                [scene.map.polygons for scene in scenes],
-                [scene.map.bands for scene in scenes],
-                [scene.map.index for scene in scenes],
-            ),
+            polygons=PackedPolygons([scene.map.polygons for scene in scenes]),
             is_lane=masks[0],
             is_drivable=masks[1],
             is_on_route=masks[2],

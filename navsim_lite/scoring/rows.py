@@ -10,8 +10,8 @@ from functools import cached_property
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import circles_touch, ego_coords, nearest_boxes, rectangles_overlap
-from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA, ego_area_flags
+from navsim_lite.geometry.boxes import ego_coords, first_box_contacts, nearest_boxes
+from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA
 from navsim_lite.scene.tracks import TrackType
 from navsim_lite.scene.vehicle import VehicleParameters
 from navsim_lite.scoring.pack import ScenePack
@@ -85,73 +85,88 @@ class ProposalRows:
     def is_intersection(self) -> np.ndarray:
         return self.pack.is_intersection[self.row_scene]
 
-    @cached_property
-    def _containment(self) -> np.ndarray:
-        """``(R, T, 6, K)`` strict containment of the 4 corners, the centre and the rear axle in each map
-        polygon of the row's scene (only where a metric reads it: corners for roadblocks and car parks,
-        + centre for lanes, + rear axle for intersections; elsewhere False)."""
-        num, steps = self.num_rows, self.num_steps
+    def containment(self, rows=slice(None)) -> np.ndarray:
+        """``(R', T, 6, K)`` strict containment of the 4 corners, the centre and the rear axle of ``rows``
+        in each map polygon of the row's scene (only where a metric reads it: corners for lanes, roadblocks
+        and car parks, + centre for lanes and intersections, + rear axle for intersections; elsewhere
+        False). Dense, so for a few rows (explanations, red lights); the flags every metric reads come from
+        `area_flags`."""
+        coords, states, row_scene = self.coords[rows], self.states[rows], self.row_scene[rows]
+        num, steps = coords.shape[:2]
         # Points class-major (4 corners, centre, rear axle) x time, so that each polygon's relevant points
         # are one contiguous block.
         points = (
-            np.concatenate([self.coords, self.states[:, :, None, :2]], axis=2)
+            np.concatenate([coords, states[:, :, None, :2]], axis=2)
             .transpose(0, 2, 1, 3)
             .reshape(num, 6 * steps, 2)
         )
-        is_lane, is_drivable, is_intersection = self.is_lane, self.is_drivable, self.is_intersection
+        is_lane, is_drivable, is_intersection = (
+            self.pack.is_lane[row_scene],
+            self.pack.is_drivable[row_scene],
+            self.pack.is_intersection[row_scene],
+        )
         relevant = np.stack(
             [is_lane | is_drivable] * 4 + [is_lane | is_intersection, is_intersection], axis=1
         )
-        if len(self.pack.scenes) == 1:
-            relevant = relevant[:1]  # every row has the same map
-        contained = self.pack.polygons.contains(points, self.row_scene, relevant)
+        contained = self.pack.polygons.contains(points, row_scene, relevant)
         return contained.reshape(num, 6, steps, -1).transpose(0, 2, 1, 3)
 
-    @property
+    @cached_property
     def in_polygons(self) -> np.ndarray:
-        """``(R, T, 5, K)`` strict containment of the 4 corners and the centre."""
-        return self._containment[:, :, :5]
+        """``(R, T, 5, K)`` strict containment of the 4 corners and the centre (dense: see `containment`)."""
+        return self.containment()[:, :, :5]
 
     @cached_property
+    def area_flags(self) -> np.ndarray:
+        """``(R, T, 5)``: the three ego-area flags (`metrics.ego_area`), centre in an intersection, rear
+        axle in an intersection, straight from the compiled containment pass (`PackedPolygons.area_flags`)."""
+        pack = self.pack
+        masks = np.stack([pack.is_lane, pack.is_drivable, pack.is_on_route, pack.is_intersection])
+        return pack.polygons.area_flags(self.coords, self.states[..., :2], self.row_scene, masks)
+
+    @property
     def ego_areas(self) -> np.ndarray:
         """``(R, T, 3)`` multiple lanes, non-drivable area, oncoming traffic (`metrics.ego_area`)."""
-        return ego_area_flags(
-            self.in_polygons, self.is_lane, self.is_drivable, self.pack.is_on_route[self.row_scene]
-        )
+        return self.area_flags[..., :3]
 
     @cached_property
     def risky_area(self) -> np.ndarray:
         """``(R, T)`` the ego straddles lanes or is off the drivable area."""
         return self.ego_areas[..., MULTIPLE_LANES] | self.ego_areas[..., NON_DRIVABLE_AREA]
 
-    @cached_property
+    @property
     def rear_axle_in_intersection(self) -> np.ndarray:
-        return (self._containment[:, :, 5] & self.is_intersection[:, None]).any(axis=-1)
+        return self.area_flags[..., 4]
 
-    @cached_property
+    @property
     def centre_in_intersection(self) -> np.ndarray:
-        return (self.in_polygons[:, :, 4] & self.is_intersection[:, None]).any(axis=-1)
+        return self.area_flags[..., 3]
 
-    def box_contacts(self, boxes_at, ego_centres: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """``(R, Q, N)`` whether the ego boxes ``boxes_at(r, q) -> (E, 4, 2)`` (centres ``(R, Q, 2)``) touch
-        the objects of frame ``frames[q]`` of their scene; a bounding-circle test first, separating axes
-        only for the close pairs (so boxes are only built for those)."""
-        pack = self.pack
-        contacts = circles_touch(
-            pack.centres,
-            pack.radius,
-            pack.usable,
-            frames,
-            self.row_scene,
-            np.ascontiguousarray(ego_centres),
-            self.ego_radius,
-        )
-        r, q, n = np.nonzero(contacts)
-        if len(r):
-            contacts[r, q, n] = rectangles_overlap(
-                boxes_at(r, q), pack.corners[self.row_scene[r], frames[q], n]
-            )
-        return contacts
+    def first_contacts(
+        self,
+        num_steps: int,
+        velocity: np.ndarray | None = None,
+        offsets_s: np.ndarray | None = None,
+        frame_offsets: np.ndarray | None = None,
+        active: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``(R, N)`` the first event ``t * D + d`` (-1: none) at which the ego box of step t < ``num_steps``,
+        moved by ``velocity (R, T, 2)`` times ``offsets_s[d]``, touches the objects of frame
+        ``t + frame_offsets[d]`` of its scene, over the steps where ``active (R, T)``
+        (`boxes.first_box_contacts`). Defaults: the boxes as they are, at their own frame, every step."""
+        pack, steps = self.pack, slice(0, num_steps)
+        if velocity is None:
+            velocity = np.zeros((self.num_rows, num_steps, 2))
+        if active is None:
+            active = np.ones((self.num_rows, num_steps), dtype=bool)
+        return first_box_contacts(
+            np.ascontiguousarray(self.ego_boxes[:, steps]), np.ascontiguousarray(self.centres[:, steps]),
+            np.ascontiguousarray(velocity, dtype=np.float64),
+            np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64),
+            np.zeros(1, dtype=np.int64) if frame_offsets is None else np.asarray(frame_offsets, dtype=np.int64),
+            np.ascontiguousarray(active), self.ego_radius,
+            pack.corners, pack.centres, pack.radius, pack.usable, self.row_scene,
+        )  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The exact smallest distance ``(R,)`` between each row's ego box and the objects of its scene at

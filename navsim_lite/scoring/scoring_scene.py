@@ -42,22 +42,12 @@ class MapPolygons:
         return len(self.ids)
 
     def __getstate__(self):
-        # The containment index and band structures are caches: rebuilt on demand, never stored.
-        return {k: v for k, v in self.__dict__.items() if k not in ("_index", "_bands")}
+        # The containment index is a cache: rebuilt on demand, never stored.
+        return {k: v for k, v in self.__dict__.items() if k != "_index"}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._index = None
-        self._bands = None
-
-    @property
-    def bands(self) -> list:
-        """Per-polygon band structures for the exact containment test (computed once per map)."""
-        if getattr(self, "_bands", None) is None:
-            from navsim_lite.geometry.polygons import polygon_bands
-
-            self._bands = [polygon_bands(p) for p in self.polygons]
-        return self._bands
 
     @property
     def index(self):

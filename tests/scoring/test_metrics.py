@@ -33,26 +33,17 @@ def test_at_fault_rules():
 
 def test_nc_counts_only_first_contacts_and_scores_static_objects_half():
     # object 0 (vehicle): first contact at t=0 at fault -> NC 0; object 1 (cone): at fault -> 0.5;
-    # object 2: first contact not at fault (e.g. rear-ended) -> ignored for ever.
-    contacts = np.zeros((3, 5, 3), dtype=bool)
-    contacts[0, 0, 0] = True  # an object overlapping at t = 0
-    contacts[1, 2:, 1] = True
-    contacts[2, 1:, 2] = True
-    first = nc.first_contact(contacts)
-    assert first.tolist() == [[0, -1, -1], [-1, 2, -1], [-1, -1, 1]]
+    # object 2: first contact not at fault (e.g. rear-ended) -> ignored for ever. (The first contacts
+    # themselves come from `boxes.first_box_contacts`, tested in test_fast_paths.)
+    first = np.array([[0, -1, -1], [-1, 2, -1], [-1, -1, 1]])  # object 0 overlaps at t = 0
     first_at_fault = np.array([[True, False, False], [False, True, False], [False, False, False]])
     scores, steps = nc.no_at_fault_collisions(first, first_at_fault, np.array([True, False, True]))
     assert scores.tolist() == [0.0, 0.5, 1.0]
     assert steps.tolist() == [0.0, 2.0, np.inf]
 
 
-def test_ttc_violation_and_first_event_order():
-    events = np.zeros((1, 3, 4, 2), dtype=bool)
-    events[0, 1, 2, 0] = True
-    events[0, 1, 3, 0] = True
-    events[0, 2, 0, 1] = True
-    first = ttc.first_event(events)
-    assert first.tolist() == [[1 * 4 + 2, 2 * 4]]
+def test_ttc_violation_and_first_event_steps():
+    first = np.array([[1 * 4 + 2, 2 * 4]])  # first events (step * 4 + projection) of two objects
     # NaN (dot product rounded past 1) is neither ahead nor behind: no violation in a single lane, a
     # violation while straddling lanes / off-road / in an intersection (it is "not behind").
     angles = np.array([0.2, np.nan, np.nan, 2.0, 3.0])

@@ -1,9 +1,8 @@
-"""Packing scenes for batched scoring: padded concatenation, the bounding-circle prefilter, result splits."""
+"""Packing scenes for batched scoring: padded concatenation and result splits."""
 
 import numpy as np
 import pytest
 
-from navsim_lite.geometry.boxes import circles_touch
 from navsim_lite.geometry.polygons import pad_concatenate
 
 
@@ -33,19 +32,3 @@ def test_pad_concatenate_pads_the_varying_axis(axis):
 def test_pad_concatenate_rejects_two_varying_axes():
     with pytest.raises(ValueError, match="one axis"):
         pad_concatenate([np.zeros((1, 2, 3)), np.zeros((1, 3, 2))], 0.0)
-
-
-def test_circles_touch_matches_the_distance_test():
-    rng = np.random.default_rng(0)
-    centres = rng.uniform(-10, 10, (2, 5, 7, 2))  # (groups, frames, objects, 2)
-    radius = rng.uniform(0.5, 2.0, (2, 5, 7))
-    usable = rng.random((2, 5, 7)) < 0.8
-    frames = np.array([0, 2, 4])
-    group = np.array([1, 0, 1, 1])
-    queries = rng.uniform(-10, 10, (4, 3, 2))
-    touch = circles_touch(centres, radius, usable, frames, group, queries, 2.5)
-    gathered = centres[group[:, None], frames[None, :]]  # (R, Q, N, 2)
-    distance = np.hypot(*(queries[:, :, None] - gathered).transpose(3, 0, 1, 2))
-    expected = (distance <= 2.5 + radius[group[:, None], frames[None, :]]) & usable[group[:, None], frames]
-    assert touch.any() and not touch.all()
-    assert np.array_equal(touch, expected)

@@ -1,0 +1,168 @@
+"""The scorer's compiled fast paths against their readable definitions: the per-polygon rasters decide only
+points the exact test agrees on (random points, vertices, points on edges and a hair off them, in a local
+and a UTM-like frame), the one-pass ego-area flags equal the flags from dense containment (with and
+without rasters, one group and several), and the fused first-contact search equals the first True of the
+dense contact tensor."""
+
+import numpy as np
+import pytest
+
+from navsim_lite.geometry.boxes import box_corners, first_box_contacts, rectangles_overlap
+from navsim_lite.geometry.polygons import (
+    _INSIDE,
+    _OUTSIDE,
+    SCORER_RASTER_MIN_POINTS,
+    PackedPolygons,
+    strict_contains_exact,
+)
+from navsim_lite.metrics.ego_area import ego_area_flags
+from navsim_lite.scene.map import Polygon
+
+UTM = np.array([664_210.123, 3_997_345.678])
+
+
+def _lane(start, heading, length=30.0, width=3.5, bend=0.02, samples=16):
+    """A curved strip polygon (many short edges, like a map lane)."""
+    s = np.linspace(0.0, length, samples)
+    angle = heading + bend * s
+    centre = start + np.cumsum(np.stack([np.cos(angle), np.sin(angle)], axis=1) * (length / samples), axis=0)
+    normal = np.stack([-np.sin(angle), np.cos(angle)], axis=1) * width / 2
+    return Polygon(np.concatenate([centre + normal, (centre - normal)[::-1]]))
+
+
+def _polygons(offset):
+    block = Polygon(
+        np.array([[-20, -12], [25, -12], [25, 12], [-20, 12]], dtype=float) + offset,
+        (np.array([[0, 2], [6, 2], [6, 7], [0, 7]], dtype=float) + offset,),  # a hole
+    )
+    lanes = [_lane(offset + [-18.0, -4.0], 0.0), _lane(offset + [-18.0, -0.5], 0.0),
+             _lane(offset + [-5.0, -15.0], 1.4, bend=-0.03)]  # fmt: skip
+    diamond = Polygon(np.array([[0, -10], [10, 0], [0, 10], [-10, 0]], dtype=float) + offset)
+    return [block, *lanes, diamond]
+
+
+def _hard_points(polygons, rng, count):
+    """Random points over the polygons' area, plus every vertex, points on edges and 1e-9 m off them."""
+    lo = np.min([p.exterior.min(axis=0) for p in polygons], axis=0) - 2
+    hi = np.max([p.exterior.max(axis=0) for p in polygons], axis=0) + 2
+    points = [rng.uniform(lo, hi, (count, 2))]
+    for polygon in polygons:
+        for ring in polygon.rings:
+            a, b = ring, np.roll(ring, -1, axis=0)
+            points.append(ring)
+            for t in (0.25, 0.5, 1 / 3):
+                on_edge = a + t * (b - a)
+                points.extend([on_edge, on_edge + 1e-9, on_edge - 1e-9])
+    return np.concatenate(points)
+
+
+def _edges(polygon):
+    return np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1) for r in polygon.rings])
+
+
+@pytest.mark.parametrize("offset", [np.zeros(2), UTM], ids=["local", "utm"])
+def test_rasters_decide_only_what_the_exact_test_agrees_on(offset):
+    polygons = _polygons(offset)
+    pack = PackedPolygons([polygons])
+    classes, origin, cell, width, height, start = pack.rasters
+    points = _hard_points(polygons, np.random.default_rng(0), 40_000)
+    decided = looked_up = 0
+    for k, polygon in enumerate(polygons):
+        exact = strict_contains_exact(_edges(polygon), points)
+        q = points[:, ::-1] if pack.swap[0, k] else points
+        col = ((q[:, 0] - origin[k, 0]) / cell[k]).astype(np.int64)
+        row = ((q[:, 1] - origin[k, 1]) / cell[k]).astype(np.int64)
+        inside_raster = (col >= 0) & (col < width[k]) & (row >= 0) & (row < height[k])
+        found = np.zeros(len(points), dtype=np.uint8)
+        found[inside_raster] = classes[start[k] + row[inside_raster] * width[k] + col[inside_raster]]
+        assert not (exact & (found == _OUTSIDE)).any(), f"polygon {k}: raster says outside"
+        assert not (~exact & (found == _INSIDE)).any(), f"polygon {k}: raster says inside"
+        decided += np.count_nonzero(found != 0)
+        looked_up += np.count_nonzero(inside_raster)
+        assert not strict_contains_exact(_edges(polygon), polygon.exterior).any()  # vertices are outside
+    assert decided > 0.7 * looked_up  # the raster settles most points (near-edge ones take the exact test)
+
+
+def _dense_flags(pack, coords, rear_axles, group, masks):
+    """The definition: dense strict containment of every point in every polygon, then `ego_area_flags`."""
+    points = np.concatenate([coords, rear_axles[:, :, None]], axis=2)  # (R, T, 6, 2)
+    num, steps = points.shape[:2]
+    inside = pack.contains(points.reshape(num, steps * 6, 2), group).reshape(num, steps, 6, -1)
+    lane, drivable, route, intersection = (m[group] for m in masks)
+    areas = ego_area_flags(inside[:, :, :5], lane, drivable, route)
+    centre = (inside[:, :, 4] & intersection[:, None]).any(axis=-1)
+    rear = (inside[:, :, 5] & intersection[:, None]).any(axis=-1)
+    return np.concatenate([areas, centre[..., None], rear[..., None]], axis=-1)
+
+
+def _footprints(polygons, rng, rows, steps):
+    """Ego-sized footprints scattered over the polygons, some with corners exactly on vertices."""
+    points = _hard_points(polygons, rng, rows * steps)
+    centres = points[rng.integers(0, len(points), (rows, steps))]
+    heading = rng.uniform(-np.pi, np.pi, (rows, steps))
+    corners = box_corners(centres, heading, 2.588, 1.1485)
+    vertices = np.concatenate([p.exterior for p in polygons])
+    snap = rng.random((rows, steps, 4)) < 0.05
+    corners[snap] = vertices[rng.integers(0, len(vertices), snap.sum())]
+    coords = np.concatenate([corners, centres[:, :, None]], axis=2)
+    rear = centres - 1.461 * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    return coords, rear
+
+
+@pytest.mark.parametrize("rows", [3, 1 + SCORER_RASTER_MIN_POINTS // (41 * 6)], ids=["exact", "raster"])
+def test_area_flags_equal_the_dense_definition(rows):
+    rng = np.random.default_rng(rows)
+    groups = [_polygons(UTM), _polygons(np.zeros(2))[:4]]
+    pack = PackedPolygons(groups)
+    masks = np.zeros((4, 2, pack.num_polygons), dtype=bool)
+    for g, count in enumerate([5, 4]):
+        masks[0, g, 1:4] = True  # lanes
+        masks[1, g, 0] = True  # the block (with a hole) is drivable
+        masks[1, g, 4:count] = True  # and the diamond, where there is one
+        masks[2, g, 1:3] = True  # two lanes on the route
+        masks[3, g, 4:count] = True  # the diamond is an intersection
+    flags_seen = np.zeros(5, dtype=bool)
+    for g, polygons in enumerate(groups):
+        coords, rear = _footprints(polygons, rng, rows, 41)
+        group = np.full(rows, g)
+        fast = pack.area_flags(coords, rear, group, masks)
+        assert np.array_equal(fast, _dense_flags(pack, coords, rear, group, masks))
+        flags_seen |= fast.any(axis=(0, 1)) & ~fast.all(axis=(0, 1))
+    assert flags_seen[:3].all()  # the flags vary, so the comparison means something
+
+
+def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
+    rng = np.random.default_rng(7)
+    rows, steps, frames, groups, objects = 30, 12, 22, 2, 8
+    offsets_s = np.array([0.0, 0.3, 0.6, 0.9])
+    frame_offsets = np.array([0, 3, 6, 9])
+    ego_centres = np.cumsum(rng.normal(0, 1.0, (rows, steps, 2)), axis=1)
+    ego_heading = rng.uniform(-np.pi, np.pi, (rows, steps))
+    ego_boxes = box_corners(ego_centres, ego_heading, 2.588, 1.1485)
+    velocity = rng.normal(0, 4.0, (rows, steps, 2))
+    active = rng.random((rows, steps)) < 0.85
+    centres = rng.uniform(-8, 8, (groups, frames, objects, 2))
+    sizes = rng.uniform(0.3, 3.0, (groups, frames, objects, 2))
+    corners = box_corners(
+        centres, rng.uniform(-np.pi, np.pi, (groups, frames, objects)), sizes[..., 0], sizes[..., 1]
+    )
+    radius = np.hypot(sizes[..., 0], sizes[..., 1])
+    usable = rng.random((groups, frames, objects)) < 0.8
+    group = rng.integers(0, groups, rows)
+    ego_radius = float(np.hypot(2.588, 1.1485))
+    found = first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+                               corners, centres, radius, usable, group)  # fmt: skip
+    # dense: every (row, step, offset, object) event, then the first in (step, offset) order
+    moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)
+    frame = np.arange(steps)[:, None] + frame_offsets[None, :]  # (T, D)
+    g = group[:, None, None]
+    query = ego_centres[:, :, None] + moved
+    distance2 = ((query[:, :, :, None] - centres[g, frame]) ** 2).sum(-1)  # (R, T, D, N)
+    reach = ego_radius + radius[g, frame] + 1e-6
+    near = (distance2 <= reach * reach) & usable[g, frame] & active[:, :, None, None]
+    boxes = ego_boxes[:, :, None, None] + moved[:, :, :, None, None]  # (R, T, D, 1, 4, 2)
+    overlap = rectangles_overlap(np.broadcast_to(boxes, (*near.shape, 4, 2)), corners[g, frame])
+    events = (near & overlap).reshape(rows, steps * len(offsets_s), objects)
+    expected = np.where(events.any(axis=1), events.argmax(axis=1), -1)
+    assert np.array_equal(found, expected)
+    assert (found >= 0).any() and (found > 0).any() and (found < 0).any()
