@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "navsim_lite.cli.scenes_import",  # scenes import / real
     "navsim_lite.cli.scenes_render",  # scenes render
     "navsim_lite.cli.score_cases",  # score-cases
+    "navsim_lite.cli.scenes_export",  # scenes export-cases
     "navsim_lite.cli.cache",  # cache build, filter
     "navsim_lite.cli.features",  # features build
     "navsim_lite.cli.evaluate",  # eval, train, agents

@@ -8,7 +8,7 @@
 - `results`: `ScoreResult` and NAVSIM's result columns; `cases`: the parity case format (`score-cases`).
 """
 
-from navsim_lite.scoring.cases import PARITY_TOLERANCES, case_deltas, score_case
+from navsim_lite.scoring.cases import PARITY_TOLERANCES, case_deltas, case_from_scene, score_case
 from navsim_lite.scoring.driver import score_plans, score_scenes, score_states
 from navsim_lite.scoring.results import V1_COLUMNS, V2_COLUMNS, Explanation, ScoreResult
 from navsim_lite.scoring.scoring_scene import ScoringScene
@@ -21,6 +21,7 @@ __all__ = [
     "ScoringScene",
     "PARITY_TOLERANCES",
     "case_deltas",
+    "case_from_scene",
     "score_case",
     "score_plans",
     "score_scenes",

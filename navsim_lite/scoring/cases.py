@@ -37,6 +37,62 @@ def scene_from_case(case: dict, source: str = "<case>") -> ScoringScene:
 _AREA_NAMES = ("multiple_lanes", "non_drivable_area", "oncoming_traffic")
 
 
+def case_from_scene(
+    scene: ScoringScene,
+    plan: np.ndarray,
+    interval_s: float,
+    reference_poses: np.ndarray,
+    reference_interval_s: float = 0.1,
+    description: str = "",
+) -> dict:
+    """The parity case (``navsim-v1.1-pdms-case/1``) of a `ScoringScene`: what `scene_from_case` reads
+    back into the same scene. ``plan (N, 3)``: the agent's poses in the ego frame at ``interval_s``;
+    ``reference_poses (M, 3)``: the global PDM-Closed poses at ``reference_interval_s`` from t0.
+
+    Floats are written as Python floats, whose JSON ``repr`` round-trips exactly. Objects keep their
+    per-frame boxes and velocities; the type written is the scene's (the first sighting's), which the
+    reader takes again from the object's first frame. The ego box is implicit in the format (NAVSIM's
+    Pacifica)."""
+    obs = scene.observations
+    type_names = [TrackType(int(t)).name for t in obs.types]
+    frames = []
+    for f in range(obs.num_frames):
+        frames.append([
+            {"token": str(obs.tokens[n]), "type": type_names[n], "box": obs.boxes[f, n].tolist(),
+             "velocity": obs.velocities[f, n].tolist()}
+            for n in np.flatnonzero(obs.present[f])
+        ])  # fmt: skip
+    polygons = [
+        {"id": str(polygon_id), "type": str(layer), "exterior": polygon.exterior.tolist(),
+         "interiors": [ring.tolist() for ring in polygon.interiors]}
+        for polygon_id, layer, polygon in zip(scene.map.ids, scene.map.layers, scene.map.polygons, strict=True)
+    ]  # fmt: skip
+    return {
+        "format": CASE_FORMAT,
+        "name": scene.name,
+        "description": description,
+        "timestamp_us": int(scene.timestamp_us),
+        "ego": {
+            "rear_axle": np.asarray(scene.ego_rear_axle, dtype=np.float64).tolist(),
+            "velocity": np.asarray(scene.ego_velocity, dtype=np.float64).tolist(),
+            "acceleration": np.asarray(scene.ego_acceleration, dtype=np.float64).tolist(),
+            "vector_frame": "ego",
+        },
+        "agent_trajectory": {
+            "interval_length": float(interval_s),
+            "poses": np.asarray(plan, dtype=np.float64).tolist(),
+        },
+        "pdm_closed_trajectory": {
+            "interval_length": float(reference_interval_s),
+            "poses": np.asarray(reference_poses, dtype=np.float64).tolist(),
+        },
+        "map": {"polygons": polygons},
+        "route_lane_ids": [str(lane) for lane in scene.route_lane_ids],
+        "centerline": np.asarray(scene.centerline, dtype=np.float64).tolist(),
+        "observations": frames,
+    }
+
+
 def _finite_or_none(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
