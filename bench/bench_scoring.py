@@ -1,129 +1,243 @@
-"""Scorer throughput: scenes/s and proposals/s for P = 2, 256 and 8192 proposals per scene, one scene at a
-time and batched over scenes, on the official parity cases (../shared/parity/cases).
+"""Scorer speed beside official NAVSIM v1.1, on the parity cases and on realistic scenes exported as cases.
 
-Official NAVSIM v1.1 takes about 27 ms to simulate and score the 2 proposals (PDM-Closed + agent) of one
-scene on these machines (issue 3); the ratios below are against that figure. Run:
+Rows: each case folder scored one scene at a time, cold (the scene first seen: its per-scene structures are
+built in the timed call, as eval pays for a token) and warm (the same scene scored again), the realistic
+folders batched in one `score_scenes` call, cold; then P proposals (default 8,192: P - 1 arcs + the
+PDM-Closed reference, EP normalised over the batch as PDM-Closed does) against the scene with the most
+objects, cold and warm.
 
-    .venv/bin/python bench/bench_scoring.py [--repeats 3] [--batch 256]
+Where the official scorer is built (``--oracle DIR`` or ``$NAVSIM_ORACLE_DIR``: a folder with
+``venv/bin/python`` and ``time_official.py``, see ../shared/oracle), it is timed on the same cases in the
+same run, and each ratio is official time / ours; the P-proposal run also compares the official scores
+with ours. Otherwise each ratio is against a figure recorded earlier on these machines, and says so.
+The official scorer is never a dependency: it runs as a subprocess of its own venv.
 
-Each line gives the wall time and the CPU time of this process (on a shared machine the CPU time is what
-the work costs; wall time also counts waiting for a core). Vocabulary runs are shown with and without
-per-proposal explanations (``explain=False`` is what training-target generation would use).
+Realistic cases come from `navsim-lite eval` runs through `navsim-lite scenes export-cases`, e.g.
+
+    navsim-lite eval --agent constant_velocity --scenes /work/data/real2 --split real-nuscenes --limit 20 --out R
+    navsim-lite scenes export-cases $(python -c "import json; print(*json.load(open('R/run.json'))['tokens'])") \\
+        --plans R --out cases/real-nuscenes
+    .venv/bin/python bench/bench_scoring.py cases/real-nuscenes cases/real-ngsim cases/synthetic --oracle ORACLE
+
+Times are wall clock of one process on one core (numba and BLAS single-threaded); on a shared machine
+compare ratios measured in one run, not absolute figures across runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-OFFICIAL_MS_PER_SCENE = 27.0
-CASES = Path(__file__).resolve().parents[1] / ".." / "shared" / "parity" / "cases"
+import numpy as np  # noqa: E402
+
+PARITY_CASES = Path(__file__).resolve().parents[1] / ".." / "shared" / "parity" / "cases"
+# Official pdm_score() figures recorded on these machines (issue 15, ../shared/oracle/README.md), used
+# only where the official scorer is not built here.
+RECORDED_S = {"parity": 0.027, "realistic": 0.200, "proposals": 218.0}
+RECORDED_PROPOSALS = 8192
 
 
-def _best(fn, repeats: int, setup=None) -> tuple[float, float]:
-    """Best wall-clock and best CPU (process) time over ``repeats`` runs of ``fn(setup())`` (``setup`` is
-    not timed). On a shared machine the CPU time is what the work costs; the wall time also counts
-    waiting for a core."""
-    best_wall = best_cpu = np.inf
+def _load_cases(folder: Path) -> list[dict]:
+    files = sorted(p for p in folder.glob("*.json") if not p.name.endswith(".out.json"))
+    return [json.loads(p.read_text()) for p in files]
+
+
+def _inputs(case: dict):
+    from navsim_lite.scoring import ScoringScene
+
+    scene = ScoringScene.from_case(case, case.get("name", "case"))
+    plan = np.asarray(case["agent_trajectory"]["poses"], dtype=np.float64)[None]
+    reference = np.asarray(case["pdm_closed_trajectory"]["poses"], dtype=np.float64)
+    return scene, plan, reference
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def _one_at_a_time(cases: list[dict], repeats: int) -> tuple[float, float]:
+    """Best total seconds over ``repeats`` for scoring each case alone, cold (fresh scenes: the parse is not
+    timed, the per-scene packing is) and warm (the same scenes again)."""
+    from navsim_lite.scoring import score_plans
+
+    parsed = [_inputs(case) for case in cases]
+    cold = warm = np.inf
     for _ in range(repeats):
-        argument = setup() if setup else None
-        wall, cpu = time.perf_counter(), time.process_time()
-        fn(argument) if setup else fn()
-        best_wall = min(best_wall, time.perf_counter() - wall)
-        best_cpu = min(best_cpu, time.process_time() - cpu)
-    return best_wall, best_cpu
+        fresh = copy.deepcopy(parsed)
+        cold = min(cold, _timed(lambda f=fresh: [score_plans(s, p, 0.5, r) for s, p, r in f]))
+        warm = min(warm, _timed(lambda f=fresh: [score_plans(s, p, 0.5, r) for s, p, r in f]))
+    return cold, warm
 
 
-def _report(label: str, scenes: int, proposals: int, timing: tuple[float, float]) -> None:
-    """One line: scenes/s and proposals/s by wall and CPU time, and the proposals/s ratio to official
-    NAVSIM's 2 proposals per 27 ms (for P = 2 that is the per-scene speed-up)."""
-    wall, cpu = timing
-    official = 2 / (OFFICIAL_MS_PER_SCENE * 1e-3)
-    print(
-        f"{label:34s} wall {scenes / wall:8.1f} scenes/s {proposals / wall:8.0f} proposals/s "
-        f"(x{proposals / wall / official:6.1f}) | cpu {scenes / cpu:8.1f} scenes/s {proposals / cpu:8.0f} "
-        f"proposals/s (x{proposals / cpu / official:6.1f})"
-    )
+def _batched_cold(cases: list[dict], repeats: int) -> float:
+    from navsim_lite.scoring import score_scenes
+
+    parsed = [_inputs(case) for case in cases]
+    best = np.inf
+    for _ in range(repeats):
+        scenes, plans, references = zip(*copy.deepcopy(parsed), strict=True)
+        best = min(
+            best, _timed(lambda s=scenes, p=plans, r=references: score_scenes(list(s), list(p), list(r)))
+        )
+    return best
+
+
+def vocabulary(count: int) -> np.ndarray:
+    """``(count, 8, 3)`` deterministic arc plans at 0.5 s: speeds 0-15 m/s, curvatures +-0.05 1/m."""
+    rng = np.random.default_rng(0)
+    speed = rng.uniform(0.0, 15.0, count)[:, None]
+    curvature = rng.uniform(-0.05, 0.05, count)[:, None]
+    t = np.arange(1, 9)[None, :] * 0.5
+    heading = curvature * speed * t
+    return np.stack([speed * t * np.cos(heading / 2), speed * t * np.sin(heading / 2), heading], axis=-1)
+
+
+def _proposals(case: dict, plans: np.ndarray, repeats: int):
+    """Cold and warm seconds for the PDM-Closed reference + ``plans`` in batch semantics, and the scores."""
+    from navsim_lite.scoring import score_plans
+
+    scene, _, reference = _inputs(case)
+    cold = warm = np.inf
+    for _ in range(repeats):
+        fresh = copy.deepcopy(scene)
+        start = time.perf_counter()
+        result = score_plans(fresh, plans, 0.5, reference, semantics="batch", explain=False)
+        cold = min(cold, time.perf_counter() - start)
+        warm = min(
+            warm,
+            _timed(lambda s=fresh: score_plans(s, plans, 0.5, reference, semantics="batch", explain=False)),
+        )
+    scores = np.concatenate([result.reference.score, result.score])
+    return cold, warm, scores
+
+
+def _warm_up(cases: list[dict]) -> None:
+    """Run every timed path once, untimed, on every case (compiled kernels load on their first call, some
+    only for explanations that few cases need; that is not a per-scene cost)."""
+    _one_at_a_time(cases, 1)
+    _batched_cold(cases[:2], 1)
+    _proposals(cases[0], vocabulary(127), 1)  # enough points for the raster path
+
+
+class Official:
+    """The official scorer run as a subprocess of its own venv (time_official.py)."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.python = root / "venv" / "bin" / "python"
+
+    @classmethod
+    def find(cls, given: str | None) -> Official | None:
+        root = given or os.environ.get("NAVSIM_ORACLE_DIR")
+        if not root:
+            return None
+        official = cls(Path(root))
+        if not (official.python.is_file() and (official.root / "time_official.py").is_file()):
+            sys.exit(f"--oracle {root}: no venv/bin/python and time_official.py there (see ../shared/oracle)")
+        return official
+
+    def _run(self, *args: str) -> dict:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "official.json"
+            subprocess.run(
+                [str(self.python), str(self.root / "time_official.py"), *args, "--out", str(out)],
+                check=True, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": ""},
+            )  # fmt: skip
+            return json.loads(out.read_text())
+
+    def cases_s(self, folder: Path, repeats: int) -> float:
+        """Total official pdm_score() seconds over the folder's cases (best repeat)."""
+        runs = self._run("cases", str(folder), "--repeats", str(repeats))["repeats"]
+        return min(sum(per_case[0] for per_case in run) for run in runs)
+
+    def proposals(self, case: dict, plans: np.ndarray) -> tuple[float, np.ndarray]:
+        """Official seconds (plan conversion + simulation + scoring) and scores for the reference + plans."""
+        with tempfile.TemporaryDirectory() as tmp:
+            case_path, plans_path = Path(tmp) / "case.json", Path(tmp) / "plans.npz"
+            case_path.write_text(json.dumps(case))
+            np.savez(plans_path, plans=plans)
+            count = len(plans) + 1
+            out = self._run("proposals", str(case_path), str(plans_path), "--P", str(count), "--repeats", "1")
+        block = out["P"][str(count)]
+        run = block["runs"][0]
+        return run["prep_s"] + run["simulate_s"] + run["score_s"], np.asarray(block["metrics"]["score"])
+
+
+def _row(label: str, official_s: float, ours_s: float, recorded: bool) -> None:
+    tag = " (official: recorded figure)" if recorded else ""
+    print(f"| {label} | {_fmt(official_s)} | {_fmt(ours_s)} | x{official_s / ours_s:.1f}{tag} |")
+
+
+def _fmt(seconds: float) -> str:
+    return f"{seconds:.2f} s" if seconds >= 1 else f"{seconds * 1e3:.1f} ms"
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
+    parser.add_argument("folders", nargs="*", type=Path, help="folders of realistic cases (export-cases)")
+    parser.add_argument(
+        "--oracle", help="official scorer folder (default: $NAVSIM_ORACLE_DIR; none: recorded)"
+    )
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--batch", type=int, default=256, help="scenes per batch for the batched run")
+    parser.add_argument("--proposals", type=int, default=8192, help="P of the many-proposal rows (0: skip)")
     args = parser.parse_args()
-    if not CASES.is_dir():
-        print(f"parity cases not found at {CASES}", file=sys.stderr)
+    official = Official.find(args.oracle)
+    folders = [PARITY_CASES.resolve()] if PARITY_CASES.is_dir() else []
+    folders += [folder.resolve() for folder in args.folders]
+    if not folders:
+        print(f"no cases: parity cases not found at {PARITY_CASES} and no folders given", file=sys.stderr)
         return 1
-    from navsim_lite.scoring import ScoringScene, score_plans, score_scenes
-
-    cases = [
-        json.loads(p.read_text()) for p in sorted(CASES.glob("*.json")) if not p.name.endswith(".out.json")
-    ]
-    scenes = [ScoringScene.from_case(c, c.get("name", "case")) for c in cases]
-    plans = [np.asarray(c["agent_trajectory"]["poses"], dtype=np.float64)[None] for c in cases]
-    references = [np.asarray(c["pdm_closed_trajectory"]["poses"], dtype=np.float64) for c in cases]
-    print(f"{len(scenes)} parity scenes, {os.cpu_count()} CPUs, numpy {np.__version__}")
-
-    def one_at_a_time(scene_list=scenes):
-        for scene, plan, reference in zip(scene_list, plans, references, strict=True):
-            score_plans(scene, plan, 0.5, reference)
-
     print(
-        f"(x...) = proposals/s over official NAVSIM's 2 proposals per {OFFICIAL_MS_PER_SCENE:.0f} ms (74/s)"
+        f"{os.cpu_count()} CPUs, numpy {np.__version__}; official: {official.root if official else 'recorded figures'}"
     )
-
-    # Cold: freshly parsed scenes, so the per-scene packing (object corners, polygon bands, centreline
-    # chunks) is part of the time, as when every scene is scored once. Warm: the packs are cached on the
-    # scenes, as when a metric-cache scene is scored again (training targets, several agents).
-    def fresh():
-        return [ScoringScene.from_case(c, c.get("name", "case")) for c in cases]
-
-    cold = _best(one_at_a_time, args.repeats, setup=fresh)
-    _report("P=2 one scene at a time, cold", len(scenes), 2 * len(scenes), cold)
-    one_at_a_time()  # warm caches (scene packs, savgol operators)
-    single = _best(one_at_a_time, args.repeats)
-    _report("P=2 one scene at a time", len(scenes), 2 * len(scenes), single)
-
-    repeat = int(np.ceil(args.batch / len(scenes)))
-    batch_scenes = (scenes * repeat)[: args.batch]
-    batch_plans = (plans * repeat)[: args.batch]
-    batch_refs = (references * repeat)[: args.batch]
-    batched = _best(lambda: score_scenes(batch_scenes, batch_plans, batch_refs), args.repeats)
-    _report(f"P=2 {len(batch_scenes)} scenes batched", len(batch_scenes), 2 * len(batch_scenes), batched)
-    per_scene = [(t[0] / len(scenes), t[1] / len(scenes)) for t in (cold, single)]
-    per_batched = (batched[0] / len(batch_scenes), batched[1] / len(batch_scenes))
-    print(
-        f"{'':34s} per scene: one at a time {per_scene[1][0] * 1e3:.3f} ms wall / {per_scene[1][1] * 1e3:.3f} ms "
-        f"cpu (cold {per_scene[0][0] * 1e3:.3f} / {per_scene[0][1] * 1e3:.3f}), batched "
-        f"{per_batched[0] * 1e3:.3f} / {per_batched[1] * 1e3:.3f} ms; batched is x{per_scene[1][0] / per_batched[0]:.1f} "
-        f"wall, x{per_scene[1][1] / per_batched[1]:.1f} cpu faster per scene than one at a time"
-    )
-
-    rng = np.random.default_rng(0)
-    scene, reference = scenes[0], references[0]
-    for count in (256, 8192):
-        # A vocabulary of plans: arcs at various speeds and curvatures.
-        speed = rng.uniform(0.0, 15.0, count)[:, None]
-        curvature = rng.uniform(-0.05, 0.05, count)[:, None]
-        t = np.arange(1, 9)[None, :] * 0.5
-        heading = curvature * speed * t
-        vocabulary = np.stack(
-            [speed * t * np.cos(heading / 2), speed * t * np.sin(heading / 2), heading], axis=-1
-        )
-        for explain in (True, False):
-            timing = _best(
-                lambda v=vocabulary, e=explain: score_plans(scene, v, 0.5, reference, explain=e), args.repeats
-            )
-            _report(f"P={count} one scene explain={explain}", 1, count, timing)
-            print(f"{'':34s} {count} proposals in {timing[0]:.3f} s wall, {timing[1]:.3f} s cpu")
+    _warm_up([case for folder in folders for case in _load_cases(folder)])
+    print("| work | official | navsim-lite | ratio |\n|---|---|---|---|")
+    realistic: list[dict] = []
+    realistic_official = 0.0
+    for folder in folders:
+        cases = _load_cases(folder)
+        kind = "parity" if folder == PARITY_CASES.resolve() else "realistic"
+        if kind == "realistic":
+            realistic += cases
+        official_s = official.cases_s(folder, args.repeats) if official else RECORDED_S[kind] * len(cases)
+        cold, warm = _one_at_a_time(cases, args.repeats)
+        name = f"{folder.name}: {len(cases)} {kind} scenes, per scene"
+        _row(f"{name}, first time scored", official_s / len(cases), cold / len(cases), official is None)
+        _row(f"{name}, scored before", official_s / len(cases), warm / len(cases), official is None)
+        if kind == "realistic":
+            realistic_official += official_s
+    if realistic:
+        batched = _batched_cold(realistic, args.repeats)
+        _row(f"{len(realistic)} realistic scenes batched, first time, per scene",
+             realistic_official / len(realistic), batched / len(realistic), official is None)  # fmt: skip
+    if args.proposals and realistic:
+        case = max(realistic, key=lambda c: len({o["token"] for frame in c["observations"] for o in frame}))
+        plans = vocabulary(args.proposals - 1)
+        cold, warm, ours = _proposals(case, plans, args.repeats)
+        if official:
+            official_s, theirs = official.proposals(case, plans)
+            print(f"<!-- {args.proposals} proposals: max |official - ours| score {np.abs(theirs - ours).max():.1e}, "
+                  f"{int((np.abs(theirs - ours) > 1e-9).sum())} differ by more than 1e-9 -->")  # fmt: skip
+        else:
+            official_s = RECORDED_S["proposals"] * args.proposals / RECORDED_PROPOSALS
+        objects = len({o["token"] for frame in case["observations"] for o in frame})
+        label = f"{args.proposals:,} proposals, {case['name']} ({objects} objects, {len(case['map']['polygons'])} polygons)"
+        _row(f"{label}, first time", official_s, cold, official is None)
+        _row(f"{label}, scored before", official_s, warm, official is None)
     return 0
 
 

@@ -628,9 +628,9 @@ class PackedPolygons:
         return rasters
 
     def _rasters_for(self, num_points: int) -> tuple[tuple, bool]:
-        """The rasters and whether to use them: only for queries of many points (building them costs more
-        than the exact test of a few hundred points)."""
-        if num_points >= SCORER_RASTER_MIN_POINTS:
+        """The rasters and whether to use them: only for queries of many points per group (building a
+        scene's rasters costs more than the exact test of a few thousand points)."""
+        if num_points >= SCORER_RASTER_MIN_POINTS * self.num_groups:
             return self.rasters, True
         return _NO_RASTERS, False
 
