@@ -32,8 +32,8 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     explanations = []
     for p in explained_rows(dac < 1.0, rows.explain):
         step = int(np.argmax(areas[p, :, NON_DRIVABLE_AREA]))
-        in_polygons = rows.containment(slice(p, p + 1))[:, step : step + 1, :5]
-        off_road = outside_corners(in_polygons, rows.is_drivable[p : p + 1])
+        in_polygons = rows.containment(slice(p, p + 1), slice(step, step + 1))[:, :, :5]
+        off_road = outside_corners(in_polygons, rows.pack.is_drivable[rows.row_scene[p : p + 1]])
         names = tuple(CORNER_NAMES[c] for c in np.flatnonzero(off_road[0, 0]))
         at = seconds(step, rows.interval_s)
         explanations.append((p, Explanation(

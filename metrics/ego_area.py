@@ -18,7 +18,10 @@ def ego_area_flags(
 
     - multiple lanes: more than one lane polygon holds a corner, and no lane polygon holds all four;
     - non-drivable area: some corner lies in no drivable polygon;
-    - oncoming traffic: the centre lies in no on-route lane polygon (any off-route lane counts)."""
+    - oncoming traffic: the centre lies in no on-route lane polygon (any off-route lane counts).
+
+    This is the definition; the scorer computes the same flags in one compiled pass without the dense
+    containment (`PackedPolygons.area_flags`), and tests hold that pass to this function."""
     is_lane, is_drivable, is_on_route = (
         np.asarray(m)[..., None, :] for m in (is_lane, is_drivable, is_on_route)
     )

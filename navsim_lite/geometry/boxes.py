@@ -13,6 +13,7 @@ from numba import njit
 FRONT_LEFT, REAR_LEFT, REAR_RIGHT, FRONT_RIGHT, CENTER = range(5)
 CORNER_NAMES = ("front_left", "rear_left", "rear_right", "front_right")
 _HALF_PI = np.pi / 2.0
+CONTACT_CHUNK = 8  # steps per bounding-box check of `first_box_contacts`
 
 
 def box_corners(
@@ -139,65 +140,74 @@ def first_box_contacts(
     ``ego_radius``. Objects: ``corners (G, F, N, 4, 2)``, ``centres (G, F, N, 2)``, bounding-circle
     ``radius (G, F, N)``, ``usable (G, F, N)``; row r is in group ``group[r]``. A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
-    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Pairs whose
-    swept extents are apart are skipped whole. NC is the case D = 1 with no offset; TTC projects the ego
+    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
+    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with no offset; TTC projects the ego
     straight ahead by 0, 0.3, 0.6 and 0.9 s."""
     num_rows, num_steps = ego_centres.shape[:2]
     num_groups, num_frames, num_objects = usable.shape
     num_offsets = len(offsets_s)
-    # per object: the box of its usable centres, grown by its largest radius
-    extent = np.empty((num_groups, num_objects, 4))
+    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+    # Per object and chunk of steps: the box of its usable centres in the frames the chunk's events read,
+    # grown by its radius, the ego's and a margin wider than the circle test's.
+    extent = np.empty((num_groups, num_objects, num_chunks, 4))
+    extent[..., :2], extent[..., 2:] = np.inf, -np.inf
     for g in range(num_groups):
         for n in range(num_objects):
-            extent[g, n, 0] = extent[g, n, 1] = np.inf
-            extent[g, n, 2] = extent[g, n, 3] = -np.inf
-            for f in range(num_frames):
-                if usable[g, f, n]:
-                    reach = radius[g, f, n] + ego_radius + 1e-3  # wider than the circle test's margin
-                    extent[g, n, 0] = min(extent[g, n, 0], centres[g, f, n, 0] - reach)
-                    extent[g, n, 1] = min(extent[g, n, 1], centres[g, f, n, 1] - reach)
-                    extent[g, n, 2] = max(extent[g, n, 2], centres[g, f, n, 0] + reach)
-                    extent[g, n, 3] = max(extent[g, n, 3], centres[g, f, n, 1] + reach)
+            for c in range(num_chunks):
+                first = c * CONTACT_CHUNK + frame_offsets.min()
+                last = min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + frame_offsets.max()
+                for f in range(max(first, 0), min(last + 1, num_frames)):
+                    if usable[g, f, n]:
+                        reach = radius[g, f, n] + ego_radius + 1e-3
+                        extent[g, n, c, 0] = min(extent[g, n, c, 0], centres[g, f, n, 0] - reach)
+                        extent[g, n, c, 1] = min(extent[g, n, c, 1], centres[g, f, n, 1] - reach)
+                        extent[g, n, c, 2] = max(extent[g, n, c, 2], centres[g, f, n, 0] + reach)
+                        extent[g, n, c, 3] = max(extent[g, n, c, 3], centres[g, f, n, 1] + reach)
     out = np.full((num_rows, num_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
+    swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
     for r in range(num_rows):
         g = group[r]
-        min_x = min_y = np.inf
-        max_x = max_y = -np.inf
+        swept[:, :2], swept[:, 2:] = np.inf, -np.inf
         for t in range(num_steps):
             if active[r, t]:
+                c = t // CONTACT_CHUNK
                 for d in range(num_offsets):
                     x = ego_centres[r, t, 0] + velocity[r, t, 0] * offsets_s[d]
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
-                    min_x, max_x = min(min_x, x), max(max_x, x)
-                    min_y, max_y = min(min_y, y), max(max_y, y)
+                    swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
+                    swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
         for n in range(num_objects):
-            if (
-                max_x < extent[g, n, 0]
-                or extent[g, n, 2] < min_x
-                or max_y < extent[g, n, 1]
-                or extent[g, n, 3] < min_y
-            ):
-                continue
             found = -1
-            for t in range(num_steps):
-                if not active[r, t]:
+            for c in range(num_chunks):
+                box = extent[g, n, c]
+                if (
+                    swept[c, 2] < box[0]
+                    or box[2] < swept[c, 0]
+                    or swept[c, 3] < box[1]
+                    or box[3] < swept[c, 1]
+                ):
                     continue
-                for d in range(num_offsets):
-                    f = t + frame_offsets[d]
-                    if not usable[g, f, n]:
+                for t in range(c * CONTACT_CHUNK, min((c + 1) * CONTACT_CHUNK, num_steps)):
+                    if not active[r, t]:
                         continue
-                    vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
-                    dx = ego_centres[r, t, 0] + vx - centres[g, f, n, 0]
-                    dy = ego_centres[r, t, 1] + vy - centres[g, f, n, 1]
-                    reach = ego_radius + radius[g, f, n] + 1e-6
-                    if dx * dx + dy * dy > reach * reach:
-                        continue
-                    for v in range(4):
-                        moved[v, 0] = ego_boxes[r, t, v, 0] + vx
-                        moved[v, 1] = ego_boxes[r, t, v, 1] + vy
-                    if _rectangle_pair_overlaps(moved, corners[g, f, n]):
-                        found = t * num_offsets + d
+                    for d in range(num_offsets):
+                        f = t + frame_offsets[d]
+                        if not usable[g, f, n]:
+                            continue
+                        vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
+                        dx = ego_centres[r, t, 0] + vx - centres[g, f, n, 0]
+                        dy = ego_centres[r, t, 1] + vy - centres[g, f, n, 1]
+                        reach = ego_radius + radius[g, f, n] + 1e-6
+                        if dx * dx + dy * dy > reach * reach:
+                            continue
+                        for v in range(4):
+                            moved[v, 0] = ego_boxes[r, t, v, 0] + vx
+                            moved[v, 1] = ego_boxes[r, t, v, 1] + vy
+                        if _rectangle_pair_overlaps(moved, corners[g, f, n]):
+                            found = t * num_offsets + d
+                            break
+                    if found >= 0:
                         break
                 if found >= 0:
                     break

@@ -1,8 +1,16 @@
-"""Strict point-in-polygon for map polygons (with holes), vectorised, with a raster prefilter.
+"""Strict point-in-polygon for map polygons (with holes), with raster prefilters.
 
-Semantics are shapely's ``contains``: a point on an edge or vertex is *outside* (pdm-score.md §2.2). Each
-polygon gets a coarse grid whose cells are classified once as inside, outside or near an edge; only
-points in near-edge cells (and outside the grid's bounds, which are outside) take the exact test.
+Semantics are shapely's ``contains``: a point on an edge or vertex is *outside* (pdm-score.md §2.2). A
+raster's cells are classified once as inside, outside or near an edge; only points in near-edge cells
+take the exact crossing test, so a raster never changes an answer, it only skips work.
+
+- `PolygonIndex`: one polygon list, per-polygon rasters built on demand (importers' and generators' map
+  checks, red-light lanes).
+- `PackedPolygons`: the scorer's. A scene's polygons are packed by one compiled pass (edges, per-polygon
+  bands of edges, bounds), several scenes side by side; `PackedPolygons.area_flags` answers the ego-area
+  questions of many ego footprints in one compiled pass: a uniform grid over the map lists the few
+  polygons whose box meets each cell, then bounding box, raster (for many points) and the exact test on
+  the edges of the point's band.
 """
 
 from __future__ import annotations
@@ -12,15 +20,17 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-# Below this many query points the exact test on the bounding-box candidates is cheaper than the raster.
+# `PolygonIndex`: below this many query points the exact test on the bounding-box candidates is cheaper
+# than building the rasters.
 RASTER_MIN_POINTS = 4096
-# The scorer's packed rasters (`PackedPolygons`): built for every polygon of a scene at once, so coarser
-# than `PolygonIndex`'s (a 100 m x 100 m box gets 0.4 m cells) and only for queries of many points.
-RASTER_MAX_CELLS = 1 << 16
-SCORER_RASTER_MIN_POINTS = 16384
-GRID_CELL_M = 4.0  # cell of the scorer's candidate grid (`_build_grid`): a few polygons per cell
 _RASTER_MAX_CELLS = 1 << 18
 _RASTER_MIN_CELL_M = 0.05
+# `PackedPolygons`: rasters built for every polygon of a scene at once, so coarser than `PolygonIndex`'s
+# (a 100 m x 100 m box gets 0.4 m cells), and used from this many query points per scene on (below,
+# building them costs more than the exact tests they save; measured on nuScenes maps).
+RASTER_MAX_CELLS = 1 << 16
+SCORER_RASTER_MIN_POINTS = 16384
+GRID_CELL_M = 4.0  # cell of the scorer's candidate grid (`_build_grid`): about 5 polygons per cell
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
@@ -293,13 +303,16 @@ def _build_bands(vertices, ring_sizes, rings_per_polygon):
     members = np.empty(band_count.sum(), dtype=np.int32)
     m = 0
     for k in range(num_polygons):
-        start = edge_start[k]
         for band in range(SLABS):
             band_start[k, band] = m
-            for w in range(start, start + edge_count[k]):
-                if first_band[w] <= band <= last_band[w]:
-                    members[m] = w - start
-                    m += 1
+            m += band_count[k, band]
+    cursor = band_start.copy()
+    for k in range(num_polygons):  # edges in order, so each band lists its edges in edge order
+        start = edge_start[k]
+        for w in range(start, start + edge_count[k]):
+            for band in range(first_band[w], last_band[w] + 1):
+                members[cursor[k, band]] = w - start
+                cursor[k, band] += 1
     return edges, swap, band_low, band_height, edge_start, edge_count, band_start, band_count, members, bounds
 
 

@@ -72,33 +72,21 @@ class ProposalRows:
         """Bounding-circle radius of the ego box."""
         return float(np.hypot(self.vehicle.half_length, self.vehicle.half_width))
 
-    @cached_property
-    def is_lane(self) -> np.ndarray:
-        """``(R, K)`` per row: which polygons of its scene are lanes or lane connectors."""
-        return self.pack.is_lane[self.row_scene]
-
-    @cached_property
-    def is_drivable(self) -> np.ndarray:
-        return self.pack.is_drivable[self.row_scene]
-
-    @cached_property
-    def is_intersection(self) -> np.ndarray:
-        return self.pack.is_intersection[self.row_scene]
-
-    def containment(self, rows=slice(None)) -> np.ndarray:
-        """``(R', T, 6, K)`` strict containment of the 4 corners, the centre and the rear axle of ``rows``
-        in each map polygon of the row's scene (only where a metric reads it: corners for lanes, roadblocks
-        and car parks, + centre for lanes and intersections, + rear axle for intersections; elsewhere
-        False). Dense, so for a few rows (explanations, red lights); the flags every metric reads come from
-        `area_flags`."""
-        coords, states, row_scene = self.coords[rows], self.states[rows], self.row_scene[rows]
-        num, steps = coords.shape[:2]
+    def containment(self, rows=slice(None), steps=slice(None)) -> np.ndarray:
+        """``(R', T', 6, K)`` strict containment of the 4 corners, the centre and the rear axle of ``rows``
+        at ``steps`` in each map polygon of the row's scene (only where a metric reads it: corners for
+        lanes, roadblocks and car parks, + centre for lanes and intersections, + rear axle for
+        intersections; elsewhere False). Dense, so for a few rows (explanations, red lights); the flags
+        every metric reads come from `area_flags`."""
+        coords, states = self.coords[rows, steps], self.states[rows, steps]
+        row_scene = self.row_scene[rows]
+        num, num_steps = coords.shape[:2]
         # Points class-major (4 corners, centre, rear axle) x time, so that each polygon's relevant points
         # are one contiguous block.
         points = (
             np.concatenate([coords, states[:, :, None, :2]], axis=2)
             .transpose(0, 2, 1, 3)
-            .reshape(num, 6 * steps, 2)
+            .reshape(num, 6 * num_steps, 2)
         )
         is_lane, is_drivable, is_intersection = (
             self.pack.is_lane[row_scene],
@@ -109,7 +97,7 @@ class ProposalRows:
             [is_lane | is_drivable] * 4 + [is_lane | is_intersection, is_intersection], axis=1
         )
         contained = self.pack.polygons.contains(points, row_scene, relevant)
-        return contained.reshape(num, 6, steps, -1).transpose(0, 2, 1, 3)
+        return contained.reshape(num, 6, num_steps, -1).transpose(0, 2, 1, 3)
 
     @cached_property
     def in_polygons(self) -> np.ndarray:
