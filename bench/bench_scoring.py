@@ -41,9 +41,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMB
 import numpy as np  # noqa: E402
 
 PARITY_CASES = Path(__file__).resolve().parents[1] / ".." / "shared" / "parity" / "cases"
-# Official pdm_score() figures recorded on these machines (issue 15, ../shared/oracle/README.md), used
-# only where the official scorer is not built here.
-RECORDED_S = {"parity": 0.027, "realistic": 0.200, "proposals": 218.0}
+# Official pdm_score() seconds recorded by this script with the oracle on these machines (2026-12-20, the
+# run in README: per parity case, per realistic case, for 8,192 proposals), used only where the official
+# scorer is not built here. The machines are shared, so such figures move with the load (the same work
+# measured 200 ms per realistic case and 218 s for 8,192 proposals at another time).
+RECORDED_S = {"parity": 0.045, "realistic": 0.041, "proposals": 137.0}
 RECORDED_PROPOSALS = 8192
 
 

@@ -49,3 +49,25 @@ def test_export_names_a_missing_plan(bundled_scenes, tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "plans.npz" in err and "nope.0001" in err and "\n" not in err.strip()
+
+
+def test_every_parity_case_survives_export_and_scores_the_same(shared_dir):
+    """Scene -> case -> scene is exact on the official cases (holes, static objects, 2 Hz annotations
+    interpolated to 10 Hz observations, UTM frames): the re-exported case scores what the original does."""
+    from navsim_lite.scoring import ScoringScene, case_from_scene, score_case
+
+    files = sorted(
+        p for p in (shared_dir / "parity" / "cases").glob("*.json") if not p.name.endswith(".out.json")
+    )
+    assert files
+    for path in files:
+        case = json.loads(path.read_text())
+        scene = ScoringScene.from_case(case, path.name)
+        exported = case_from_scene(
+            scene, case["agent_trajectory"]["poses"], case["agent_trajectory"].get("interval_length", 0.5),
+            case["pdm_closed_trajectory"]["poses"], case["pdm_closed_trajectory"].get("interval_length", 0.1),
+        )  # fmt: skip
+        exported = json.loads(json.dumps(exported))  # through JSON, as the command writes it
+        original, again = score_case(case, path.name), score_case(exported, path.name)
+        assert again["agent"] == original["agent"], path.name
+        assert again["simulated_states"] == original["simulated_states"], path.name
