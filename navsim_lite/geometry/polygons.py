@@ -564,8 +564,8 @@ class PackedPolygons:
     Polygon-level arrays are ``(G, K)`` (bands ``(G, K, SLABS)``); the edges ``(total, 2, 2)`` (in each
     polygon's band frame) and the band member lists ``(total,)`` are unpadded, found through
     ``edge_start`` and ``band_start``, so that concatenating packs copies only real edges. Everything is
-    built by one compiled pass over the flat rings (`_build_bands`), so packing a scene's map costs well
-    under a millisecond."""
+    built by one compiled pass over the flat rings (`_build_bands`), so packing a scene's map costs about a
+    millisecond (a nuScenes crop of 150 polygons; it was ~90 ms polygon by polygon)."""
 
     def __init__(self, groups: list[list]):
         """``groups[s]``: the `Polygon` list of group s."""
