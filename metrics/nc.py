@@ -97,17 +97,19 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     collision_types = np.zeros(first_step.shape, dtype=np.int64)
     first_at_fault = np.zeros(first_step.shape, dtype=bool)
     if len(p_idx):
-        s_idx = row_scene[p_idx]
-        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[s_idx, t_idx, n_idx])
+        o_idx = pack.object_index(row_scene[p_idx], n_idx)
+        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[o_idx, t_idx])
         front = segment_overlaps_convex(
             coords[p_idx, t_idx, FRONT_LEFT],
             coords[p_idx, t_idx, FRONT_RIGHT],
-            pack.corners[s_idx, t_idx, n_idx],
+            pack.corners[o_idx, t_idx],
         )
-        kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[s_idx, n_idx], angle, front)
+        kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
         collision_types[p_idx, n_idx] = kinds
         first_at_fault[p_idx, n_idx] = at_fault(kinds, rows.risky_area[p_idx, t_idx])
-    nc, collision_step = no_at_fault_collisions(first_step, first_at_fault, pack.is_agent[row_scene])
+    nc, collision_step = no_at_fault_collisions(
+        first_step, first_at_fault, pack.row_objects(pack.is_agent, row_scene, False)
+    )
     explanations = []
     for p, n in explained_pairs(first_at_fault & (first_step >= 0), rows.explain):
         step = int(first_step[p, n])

@@ -78,7 +78,9 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     if len(p_idx):
         t_idx = first_flat[p_idx, n_idx] // d
         frame = t_idx + offsets[first_flat[p_idx, n_idx] % d]
-        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[row_scene[p_idx], frame, n_idx])
+        angle = relative_angle(
+            states[p_idx, t_idx, :3], pack.centroids[pack.object_index(row_scene[p_idx], n_idx), frame]
+        )
         risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
         first_violates[p_idx, n_idx] = is_violation(angle, risky)
     ttc, ttc_step = time_to_collision_within_bound(first_flat, first_violates, d)

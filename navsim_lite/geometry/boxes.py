@@ -130,40 +130,41 @@ def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, centres, radius, usable, group,
+    corners, centres, radius, usable, object_start, group, max_objects,
 ):  # fmt: skip
-    """``(R, N)``: for each row and object of its scene, the first event ``t * D + d`` (-1: none) at which
-    the ego box of step t, moved by ``velocity[r, t] * offsets_s[d]``, touches the object's box of frame
-    ``t + frame_offsets[d]``, visiting events in (t, d) order and only steps where ``active[r, t]``.
+    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
+    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
+    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
+    order and only steps where ``active[r, t]``.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects: ``corners (G, F, N, 4, 2)``, ``centres (G, F, N, 2)``, bounding-circle
-    ``radius (G, F, N)``, ``usable (G, F, N)``; row r is in group ``group[r]``. A pair is a contact when the
+    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
+    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``. A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
-    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with no offset; TTC projects the ego
-    straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
+    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
     num_rows, num_steps = ego_centres.shape[:2]
-    num_groups, num_frames, num_objects = usable.shape
+    num_objects, num_frames = usable.shape
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     # Per object and chunk of steps: the box of its usable centres in the frames the chunk's events read,
     # grown by its radius, the ego's and a margin wider than the circle test's.
-    extent = np.empty((num_groups, num_objects, num_chunks, 4))
+    extent = np.empty((num_objects, num_chunks, 4))
     extent[..., :2], extent[..., 2:] = np.inf, -np.inf
-    for g in range(num_groups):
-        for n in range(num_objects):
-            for c in range(num_chunks):
-                first = c * CONTACT_CHUNK + frame_offsets.min()
-                last = min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + frame_offsets.max()
-                for f in range(max(first, 0), min(last + 1, num_frames)):
-                    if usable[g, f, n]:
-                        reach = radius[g, f, n] + ego_radius + 1e-3
-                        extent[g, n, c, 0] = min(extent[g, n, c, 0], centres[g, f, n, 0] - reach)
-                        extent[g, n, c, 1] = min(extent[g, n, c, 1], centres[g, f, n, 1] - reach)
-                        extent[g, n, c, 2] = max(extent[g, n, c, 2], centres[g, f, n, 0] + reach)
-                        extent[g, n, c, 3] = max(extent[g, n, c, 3], centres[g, f, n, 1] + reach)
-    out = np.full((num_rows, num_objects), -1, dtype=np.int64)
+    for o in range(num_objects):
+        for c in range(num_chunks):
+            first = c * CONTACT_CHUNK + frame_offsets.min()
+            last = min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + frame_offsets.max()
+            for f in range(max(first, 0), min(last + 1, num_frames)):
+                if usable[o, f]:
+                    reach = radius[o, f] + ego_radius + 1e-3
+                    extent[o, c, 0] = min(extent[o, c, 0], centres[o, f, 0] - reach)
+                    extent[o, c, 1] = min(extent[o, c, 1], centres[o, f, 1] - reach)
+                    extent[o, c, 2] = max(extent[o, c, 2], centres[o, f, 0] + reach)
+                    extent[o, c, 3] = max(extent[o, c, 3], centres[o, f, 1] + reach)
+    out = np.full((num_rows, max_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
     for r in range(num_rows):
@@ -177,10 +178,11 @@ def first_box_contacts(
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
                     swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
-        for n in range(num_objects):
+        for n in range(object_start[g + 1] - object_start[g]):
+            o = object_start[g] + n
             found = -1
             for c in range(num_chunks):
-                box = extent[g, n, c]
+                box = extent[o, c]
                 if (
                     swept[c, 2] < box[0]
                     or box[2] < swept[c, 0]
@@ -193,18 +195,18 @@ def first_box_contacts(
                         continue
                     for d in range(num_offsets):
                         f = t + frame_offsets[d]
-                        if not usable[g, f, n]:
+                        if not usable[o, f]:
                             continue
                         vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
-                        dx = ego_centres[r, t, 0] + vx - centres[g, f, n, 0]
-                        dy = ego_centres[r, t, 1] + vy - centres[g, f, n, 1]
-                        reach = ego_radius + radius[g, f, n] + 1e-6
+                        dx = ego_centres[r, t, 0] + vx - centres[o, f, 0]
+                        dy = ego_centres[r, t, 1] + vy - centres[o, f, 1]
+                        reach = ego_radius + radius[o, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
                         for v in range(4):
                             moved[v, 0] = ego_boxes[r, t, v, 0] + vx
                             moved[v, 1] = ego_boxes[r, t, v, 1] + vy
-                        if _rectangle_pair_overlaps(moved, corners[g, f, n]):
+                        if _rectangle_pair_overlaps(moved, corners[o, f]):
                             found = t * num_offsets + d
                             break
                     if found >= 0:
@@ -409,45 +411,47 @@ _BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is 
 
 
 @njit(cache=True)
-def nearest_boxes(ego_corners, ego_centres, corners, centres, usable, group):
+def nearest_boxes(ego_corners, ego_centres, corners, centres, usable, object_start, group):
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` at step t against the usable objects of frame t of scene
-    ``group[r]`` (``corners (S, F, N, 4, 2)``, ``centres (S, F, N, 2)``, ``usable (S, F, N)``).
-    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (-1 there);
-    of equal distances, the earliest step and then the lowest object.
+    ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`: ``corners (O, F, 4, 2)``,
+    ``centres (O, F, 2)``, ``usable (O, F)``, scene g's are ``object_start[g]:object_start[g + 1]``).
+    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (the index
+    in the scene; -1 there); of equal distances, the earliest step and then the lowest object.
 
     Per row, the pair with the smallest lower bound (`_separation_bound`, exact for boxes side by side
     along the line of their centres) is measured first; the others only where their bound is below the
     best distance so far, so a row costs about one bound per pair and a few exact distances."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
-    num_objects = centres.shape[2]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
     nearest = np.full(num_rows, -1, dtype=np.int64)
-    bounds = np.empty((num_steps, num_objects))
+    bounds = np.empty((num_steps, max(np.max(object_start[1:] - object_start[:-1]), 0)))
     for r in range(num_rows):
-        s = group[r]
+        base = object_start[group[r]]
+        num_objects = object_start[group[r] + 1] - base
         lowest, first_t, first_n = np.inf, -1, -1
         for t in range(num_steps):
             ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
             for n in range(num_objects):
                 bound = np.inf
-                if usable[s, t, n]:
+                if usable[base + n, t]:
                     bound = _separation_bound(
-                        ego_corners[r, t], ex, ey, corners[s, t, n], centres[s, t, n, 0], centres[s, t, n, 1]
-                    )
+                        ego_corners[r, t], ex, ey, corners[base + n, t], centres[base + n, t, 0],
+                        centres[base + n, t, 1],
+                    )  # fmt: skip
                     if bound < lowest:
                         lowest, first_t, first_n = bound, t, n
                 bounds[t, n] = bound
         if first_t < 0:
             continue
-        best = rectangle_distance(ego_corners[r, first_t], corners[s, first_t, first_n])
+        best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
         for t in range(num_steps):
             for n in range(num_objects):
                 if bounds[t, n] >= best + _BOUND_SLACK or (t == first_t and n == first_n):
                     continue
-                d = rectangle_distance(ego_corners[r, t], corners[s, t, n])
+                d = rectangle_distance(ego_corners[r, t], corners[base + n, t])
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
         distance[r], step[r], nearest[r] = best, best_t, best_n

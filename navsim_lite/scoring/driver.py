@@ -7,7 +7,8 @@ checking all plans in one vectorised pass; ``semantics="batch"`` normalises EP o
 what PDM-Closed does with its own proposals (`score_states`). `score_scenes` does the same for many scenes
 in one pass.
 
-Where the work is: per scene, `scene_pack` (cached on the scene); per batch of proposals, the simulation
+Where the work is: per scene, `scene_pack` (cached on the scene; a batch of scenes packs their objects in one
+unpadded pass, `ScenePack.build`); per batch of proposals, the simulation
 and the shared ego geometry of `ProposalRows` (each computed once, on first use); then each metric.
 """
 
@@ -294,7 +295,7 @@ def score_scenes(
             )
     initial = np.stack([scene_initial_state(scene) for scene in scenes])[row_scene]
     states = simulate(initial, references, profile)
-    pack = ScenePack.concatenate([scene_pack(scene) for scene in scenes])
+    pack = ScenePack.build(scenes)
     result = score_rows(
         pack, states, row_scene, np.array(reference_rows), semantics, version, np.array(valid), reasons, None,
         None, _common_vehicle(scenes), explain,

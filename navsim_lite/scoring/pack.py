@@ -1,4 +1,4 @@
-"""The scene side of scoring: one or more `ScoringScene`s packed into padded arrays, once per scene.
+"""The scene side of scoring: one or more `ScoringScene`s packed into arrays, once per scene.
 
 Everything here depends on the scenes only, never on the proposals, so it is computed once per scene and
 cached on it (`scene_pack`); batches of scenes concatenate their packs.
@@ -24,19 +24,25 @@ RED_LIGHT_TOKEN = "red_light"  # NAVSIM skips any observation whose token contai
 
 @dataclass(eq=False)
 class ScenePack:
-    """One or more scenes packed into padded arrays (S scenes, F frames, N objects, K polygons), so that the
-    proposals of all of them are checked in one vectorised pass; rows only ever meet their own scene's
-    objects, polygons and centreline."""
+    """One or more scenes packed for one vectorised pass over the proposals of all of them (S scenes, F
+    frames, K polygons); rows only ever meet their own scene's objects, polygons and centreline.
+
+    Objects are ragged: all scenes' objects concatenated, object-major (O objects in all), scene s holding
+    ``object_start[s]:object_start[s + 1]``, so that a batch of scenes copies each scene's objects once and
+    pads nothing (padding every scene to the largest, a nuScenes crop of 180 objects beside synthetic ones
+    of 20, was most of a batch's cost). Object-level results are ``(R, max_objects)`` per row, indexed by
+    the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: np.ndarray  # (S, F, N, 4, 2) object corners
-    centroids: np.ndarray  # (S, F, N, 2) GEOS centroids of the object polygons
-    centres: np.ndarray  # (S, F, N, 2)
-    radius: np.ndarray  # (S, F, N) bounding-circle radius
-    usable: np.ndarray  # (S, F, N) present, not padding, not a red-light token
-    is_agent: np.ndarray  # (S, N)
-    stopped: np.ndarray  # (S, N) static type, or an agent stopped at its first sighting
-    types: np.ndarray  # (S, N)
+    corners: np.ndarray  # (O, F, 4, 2) object corners
+    centroids: np.ndarray  # (O, F, 2) GEOS centroids of the object polygons
+    centres: np.ndarray  # (O, F, 2)
+    radius: np.ndarray  # (O, F) bounding-circle radius
+    usable: np.ndarray  # (O, F) present and not a red-light token
+    is_agent: np.ndarray  # (O,)
+    stopped: np.ndarray  # (O,) static type, or an agent stopped at its first sighting
+    types: np.ndarray  # (O,)
+    object_start: np.ndarray  # (S + 1,) scene s's objects are object_start[s]:object_start[s + 1]
     tokens: list[np.ndarray]
     polygons: PackedPolygons
     is_lane: np.ndarray  # (S, K)
@@ -44,85 +50,98 @@ class ScenePack:
     is_on_route: np.ndarray
     is_intersection: np.ndarray
     centerlines: PackedPolylines
+    num_frames: int
 
     @property
-    def num_frames(self) -> int:
-        return self.corners.shape[1]
+    def max_objects(self) -> int:
+        """The most objects of one scene (at least 1): the width of per-row object results."""
+        return max(int(np.diff(self.object_start).max()), 1)
+
+    def object_index(self, scene: np.ndarray, obj: np.ndarray) -> np.ndarray:
+        """The flat object index of object ``obj`` (its place in its scene) of scene ``scene``."""
+        return self.object_start[scene] + obj
+
+    def row_objects(self, values: np.ndarray, row_scene: np.ndarray, fill) -> np.ndarray:
+        """``(R, max_objects)``: per-object ``values (O,)`` of each row's scene, ``fill`` beyond its objects."""
+        counts = np.diff(self.object_start)[row_scene]
+        present = np.arange(self.max_objects)[None, :] < counts[:, None]
+        out = np.full(present.shape, fill, dtype=values.dtype)
+        out[present] = values[(self.object_start[row_scene][:, None] + np.arange(self.max_objects))[present]]
+        return out
 
     @classmethod
     def build(cls, scenes: list[ScoringScene]) -> ScenePack:
-        frames = {scene.observations.num_frames for scene in scenes}
+        """The pack of ``scenes``: their objects in one pass over all of them (nothing padded, each box
+        copied once), their maps from each scene's cached pack where it has one (`scene_pack`)."""
+        frames = sorted({scene.observations.num_frames for scene in scenes})
         if len(frames) != 1:
-            raise InputError(f"scenes scored together need the same number of frames, got {sorted(frames)}")
-        (num_frames,) = frames
-        num_objects = max([len(scene.observations.tokens) for scene in scenes] + [1])
-        num_scenes = len(scenes)
-        boxes = np.zeros((num_scenes, num_frames, num_objects, 6))
-        boxes[..., 3:5] = 1.0  # padding boxes: never usable, but keep the geometry finite
-        usable = np.zeros((num_scenes, num_frames, num_objects), dtype=bool)
-        is_agent = np.zeros((num_scenes, num_objects), dtype=bool)
-        stopped = np.ones((num_scenes, num_objects), dtype=bool)
-        types = np.zeros((num_scenes, num_objects), dtype=np.int64)
-        agent_types = [int(t) for t in AGENT_TYPES]
-        for s, scene in enumerate(scenes):
-            obs = scene.observations
-            n = len(obs.tokens)
-            red_light = np.array([RED_LIGHT_TOKEN in token for token in obs.tokens], dtype=bool)
-            boxes[s, :, :n] = obs.boxes
-            usable[s, :, :n] = obs.present & ~red_light[None, :]
-            is_agent[s, :n] = np.isin(obs.types, agent_types)
-            stopped[s, :n] = ~is_agent[s, :n] | (obs.first_speed() <= STOPPED_TRACK_SPEED)
-            types[s, :n] = obs.types
+            raise InputError(f"scenes scored together need the same number of frames, got {frames}")
+        if len(scenes) == 1:
+            return cls(**cls._objects(scenes), **cls._map(scenes[0]))
+        maps = [
+            vars(scene._scoring_pack) if hasattr(scene, "_scoring_pack") else cls._map(scene)
+            for scene in scenes
+        ]
+        polygon_masks = {name: pad_concatenate([m[name] for m in maps], False)
+                         for name in ("is_lane", "is_drivable", "is_on_route", "is_intersection")}  # fmt: skip
+        return cls(
+            **cls._objects(scenes),
+            polygons=PackedPolygons.concatenate([m["polygons"] for m in maps]),
+            centerlines=PackedPolylines.concatenate([m["centerlines"] for m in maps]),
+            **polygon_masks,
+        )
+
+    @staticmethod
+    def _objects(scenes: list[ScoringScene]) -> dict:
+        """The object arrays of ``scenes``, concatenated object-major."""
+        observations = [scene.observations for scene in scenes]
+        boxes = np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations])  # (O, F, 6)
+        types = np.concatenate([obs.types for obs in observations])
+        red_light = np.array(
+            [RED_LIGHT_TOKEN in token for obs in observations for token in obs.tokens], dtype=bool
+        )
+        present = np.concatenate([obs.present.T for obs in observations])
+        is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
+        first_speed = np.concatenate([obs.first_speed() for obs in observations])
         corners = box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             centroids = polygon_centroid(corners)
-        num_polygons = max([len(scene.map) for scene in scenes] + [1])
-        masks = np.zeros((4, num_scenes, num_polygons), dtype=bool)
-        for s, scene in enumerate(scenes):
-            k = len(scene.map)
-            layers = scene.map.layers
-            masks[0, s, :k] = np.isin(layers, [layer.value for layer in LANE_LAYERS])
-            masks[1, s, :k] = np.isin(layers, [layer.value for layer in DRIVABLE_LAYERS])
-            masks[2, s, :k] = masks[0, s, :k] & np.isin(scene.map.ids, list(scene.route_lane_ids))
-            masks[3, s, :k] = layers == MapLayer.INTERSECTION.value
-        return cls(
-            scenes=list(scenes),
-            corners=corners,
-            centroids=centroids,
-            centres=boxes[..., :2],
-            radius=np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0,
-            usable=usable,
-            is_agent=is_agent,
-            stopped=stopped,
-            types=types,
-            tokens=[scene.observations.tokens for scene in scenes],
-            polygons=PackedPolygons([scene.map.polygons for scene in scenes]),
-            is_lane=masks[0],
-            is_drivable=masks[1],
-            is_on_route=masks[2],
-            is_intersection=masks[3],
-            centerlines=PackedPolylines([scene.centerline[:, :2] for scene in scenes]),
-        )
+        counts = [len(obs.tokens) for obs in observations]
+        return {
+            "scenes": list(scenes),
+            "corners": corners,
+            "centroids": centroids,
+            "centres": np.ascontiguousarray(boxes[..., :2]),
+            "radius": np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0,
+            "usable": present & ~red_light[:, None],
+            "is_agent": is_agent,
+            "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
+            "types": types,
+            "object_start": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            "tokens": [obs.tokens for obs in observations],
+            "num_frames": observations[0].num_frames,
+        }
 
-    @classmethod
-    def concatenate(cls, packs: list[ScenePack]) -> ScenePack:
-        """One pack of all scenes of ``packs`` (objects and polygons padded to the largest scene)."""
-        if len({p.num_frames for p in packs}) != 1:
-            raise InputError("scenes scored together need the same number of observation frames")
-        arrays = {}
-        for name, fill in (("corners", 0.0), ("centroids", 0.0), ("centres", 0.0), ("radius", 0.0),
-                           ("usable", False), ("is_agent", False), ("stopped", True), ("types", 0),
-                           ("is_lane", False), ("is_drivable", False), ("is_on_route", False),
-                           ("is_intersection", False)):  # fmt: skip
-            # (S, F, N, ...) or (S, N) / (S, K): only the object or polygon axis differs between packs
-            arrays[name] = pad_concatenate([getattr(p, name) for p in packs], fill)
-        return cls(
-            scenes=[scene for p in packs for scene in p.scenes],
-            tokens=[tokens for p in packs for tokens in p.tokens],
-            polygons=PackedPolygons.concatenate([p.polygons for p in packs]),
-            centerlines=PackedPolylines.concatenate([p.centerlines for p in packs]),
-            **arrays,
+    @staticmethod
+    def _map(scene: ScoringScene) -> dict:
+        """The map arrays of one scene: its polygons, their layer masks ``(1, K)`` and its centreline."""
+        layers = scene.map.layers
+        is_lane = np.isin(layers, [layer.value for layer in LANE_LAYERS])
+        masks = np.zeros((4, 1, max(len(scene.map), 1)), dtype=bool)
+        masks[:, 0, : len(scene.map)] = (
+            is_lane,
+            np.isin(layers, [layer.value for layer in DRIVABLE_LAYERS]),
+            is_lane & np.isin(scene.map.ids, list(scene.route_lane_ids)),
+            layers == MapLayer.INTERSECTION.value,
         )
+        return {
+            "polygons": PackedPolygons([scene.map.polygons]),
+            "is_lane": masks[0],
+            "is_drivable": masks[1],
+            "is_on_route": masks[2],
+            "is_intersection": masks[3],
+            "centerlines": PackedPolylines([scene.centerline[:, :2]]),
+        }
 
 
 def scene_pack(scene: ScoringScene) -> ScenePack:

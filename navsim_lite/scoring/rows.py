@@ -138,7 +138,7 @@ class ProposalRows:
         frame_offsets: np.ndarray | None = None,
         active: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``(R, N)`` the first event ``t * D + d`` (-1: none) at which the ego box of step t < ``num_steps``,
+        """``(R, N)`` (N: `ScenePack.max_objects`) the first event ``t * D + d`` (-1: none) at which the ego box of step t < ``num_steps``,
         moved by ``velocity (R, T, 2)`` times ``offsets_s[d]``, touches the objects of frame
         ``t + frame_offsets[d]`` of its scene, over the steps where ``active (R, T)``
         (`boxes.first_box_contacts`). Defaults: the boxes as they are, at their own frame, every step."""
@@ -153,7 +153,8 @@ class ProposalRows:
             np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64),
             np.zeros(1, dtype=np.int64) if frame_offsets is None else np.asarray(frame_offsets, dtype=np.int64),
             np.ascontiguousarray(active), self.ego_radius,
-            pack.corners, pack.centres, pack.radius, pack.usable, self.row_scene,
+            pack.corners, pack.centres, pack.radius, pack.usable, pack.object_start, self.row_scene,
+            pack.max_objects,
         )  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,10 +162,18 @@ class ProposalRows:
         the same step over the horizon (inf where there are none), and its step and object ``(R,)`` (-1)."""
         pack = self.pack
         return nearest_boxes(
-            self.ego_boxes, self.centres, pack.corners, pack.centres, pack.usable, self.row_scene
+            self.ego_boxes,
+            self.centres,
+            pack.corners,
+            pack.centres,
+            pack.usable,
+            pack.object_start,
+            self.row_scene,
         )
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""
         s = self.row_scene[row]
-        return str(self.pack.tokens[s][obj]), TrackType(int(self.pack.types[s, obj])).name
+        return str(self.pack.tokens[s][obj]), TrackType(
+            int(self.pack.types[self.pack.object_index(s, obj)])
+        ).name

@@ -150,8 +150,14 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     usable = rng.random((groups, frames, objects)) < 0.8
     group = rng.integers(0, groups, rows)
     ego_radius = float(np.hypot(2.588, 1.1485))
+    # the kernel's ragged layout: groups' objects concatenated object-major; group 1 holds one object fewer
+    counts = np.array([objects, objects - 1])
+    flat = [np.concatenate([np.swapaxes(a[g], 0, 1)[: counts[g]] for g in range(groups)])
+            for a in (corners, centres, radius, usable)]  # fmt: skip
+    object_start = np.concatenate([[0], np.cumsum(counts)])
     found = first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-                               corners, centres, radius, usable, group)  # fmt: skip
+                               *[np.ascontiguousarray(a) for a in flat], object_start, group, objects)  # fmt: skip
+    usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)
     frame = np.arange(steps)[:, None] + frame_offsets[None, :]  # (T, D)

@@ -197,9 +197,12 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     usable[2] = False  # a scene without objects
     group = rng.integers(0, scenes, rows)
     ego_corners, obj_corners = corners_of_boxes(ego), corners_of_boxes(obj)
-    distance, step, nearest = nearest_boxes(
-        ego_corners, ego[..., :2], obj_corners, obj[..., :2], usable, group
-    )
+    counts = np.array([objects, objects - 2, objects])  # ragged: scene 1 has fewer objects
+    object_start = np.concatenate([[0], np.cumsum(counts)])
+    flat = [np.ascontiguousarray(np.concatenate([np.swapaxes(a[s], 0, 1)[: counts[s]] for s in range(scenes)]))
+            for a in (obj_corners, obj[..., :2], usable)]  # fmt: skip
+    distance, step, nearest = nearest_boxes(ego_corners, ego[..., :2], *flat, object_start, group)
+    usable[1, :, objects - 2 :] = False  # what the brute force sees of scene 1's missing objects
     every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
     every = np.where(usable[group], every, np.inf)
     for r in range(rows):

@@ -105,6 +105,31 @@ def test_score_scenes_equals_scoring_each_scene_alone(load_case):
     assert mixed[1].score.tolist() == batched[1].score.tolist()
 
 
+def test_a_batch_of_scenes_with_different_object_counts_scores_every_field_as_each_alone(load_case):
+    """The batch pack concatenates the scenes' objects unpadded (object_start offsets): a scene of many
+    objects beside scenes of one or none must give each row exactly the fields it gets alone, the
+    at-fault and TTC objects found by their place in their own scene."""
+    names = [
+        "c01_rear_end_slow_lead",
+        "s01_follow_lane",
+        "c13_lateral_contact_straddling",
+        "c02_follow_slow_lead_safely",
+    ]
+    setups = [_setup(load_case, n) for n in names]
+    counts = [len(s[1].observations.tokens) for s in setups]
+    assert len(set(counts)) > 1  # ragged, so the offsets are exercised
+    plans = [np.stack([plan, plan * np.array([1.4, 1.0, 1.0])]) for _, _, plan, _ in setups]
+    batched = score_scenes([s[1] for s in setups], plans, [s[3] for s in setups])
+    for (_, scene, _, reference), plan, result in zip(setups, plans, batched, strict=True):
+        alone = score_plans(ScoringScene.from_case(load_case(scene.name), scene.name), plan, 0.5, reference)
+        for name, value in vars(alone).items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(getattr(result, name), value, equal_nan=value.dtype.kind == "f"), name
+        assert result.clearance_object == alone.clearance_object
+        assert repr(result.explanations) == repr(alone.explanations)
+    assert any(e for r in batched for row in r.explanations for e in row)  # some contact is explained
+
+
 def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     _, scene, plan, reference = _setup(load_case, "c02_follow_slow_lead_safely")
     plans = np.stack([plan, plan, plan * np.array([1.0, 0.0, 0.0])])
@@ -114,8 +139,9 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     pack = scene_pack(scene)
     corners = ego_coords(result.simulated_states, PACIFICA)[:, :, :4]  # (P, T, 4, 2)
     steps = corners.shape[1]
-    every = convex_distance(corners[:, :, None], pack.corners[0, :steps][None])  # (P, T, N)
-    every = np.where(pack.usable[0, :steps][None], every, np.inf)
+    objects = pack.corners[:, :steps].transpose(1, 0, 2, 3)  # (T, N, 4, 2): the scene's only objects
+    every = convex_distance(corners[:, :, None], objects[None])  # (P, T, N)
+    every = np.where(pack.usable[:, :steps].T[None], every, np.inf)
     for row in (0, 2):
         assert result.clearance_m[row] == pytest.approx(every[row].min(), abs=1e-12)
         step, obj = np.unravel_index(np.argmin(every[row]), every[row].shape)
