@@ -318,10 +318,11 @@ def _build_bands(vertices, ring_sizes, rings_per_polygon):
 
 def _band_structure(polygons) -> tuple[np.ndarray, ...]:
     """`_build_bands` of a list of `Polygon`."""
-    rings = [ring for polygon in polygons for ring in polygon.rings]
+    rings_of = [polygon.rings for polygon in polygons]  # once each: a crop has thousands of rings
+    rings = [ring for polygon_rings in rings_of for ring in polygon_rings]
     vertices = np.concatenate(rings).astype(np.float64, copy=False) if rings else np.zeros((0, 2))
-    ring_sizes = np.array([len(ring) for ring in rings], dtype=np.int64)
-    rings_per_polygon = np.array([len(polygon.rings) for polygon in polygons], dtype=np.int64)
+    ring_sizes = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
+    rings_per_polygon = np.fromiter(map(len, rings_of), dtype=np.int64, count=len(rings_of))
     return _build_bands(vertices, ring_sizes, rings_per_polygon)
 
 
