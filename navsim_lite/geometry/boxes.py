@@ -30,18 +30,31 @@ def box_corners(
     cos = np.cos(headings) if cos is None else cos
     sin = np.sin(headings) if sin is None else sin
     lateral = headings + _HALF_PI
-    half_length = np.asarray(half_length, dtype=np.float64)
-    half_width = np.asarray(half_width, dtype=np.float64)
-    corners = np.empty((*headings.shape, 4, 2), dtype=np.float64)
-    for axis, (trig, trig_lat) in enumerate(((cos, np.cos(lateral)), (sin, np.sin(lateral)))):
-        across, along = half_width * trig_lat, half_length * trig
-        total, difference = across + along, across - along
-        centre = centers[..., axis]
-        np.add(centre, total, out=corners[..., FRONT_LEFT, axis])
-        np.add(centre, difference, out=corners[..., REAR_LEFT, axis])
-        np.subtract(centre, total, out=corners[..., REAR_RIGHT, axis])
-        np.subtract(centre, difference, out=corners[..., FRONT_RIGHT, axis])
+    centers = np.asarray(centers, dtype=np.float64)
+    parts = np.broadcast_arrays(
+        centers[..., 0], centers[..., 1], cos, sin, np.cos(lateral), np.sin(lateral),
+        np.asarray(half_length, dtype=np.float64), np.asarray(half_width, dtype=np.float64),
+    )  # fmt: skip
+    corners = np.empty((*parts[0].shape, 4, 2), dtype=np.float64)
+    _corners_from_trig(*[np.ascontiguousarray(part, dtype=np.float64).reshape(-1) for part in parts],
+                       corners.reshape(-1, 4, 2))  # fmt: skip
     return corners
+
+
+@njit(cache=True)
+def _corners_from_trig(centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_length, half_width, out):
+    """`box_corners`' arithmetic, box by box (the same float64 operations in the same order as the
+    vectorised form, a fifth of its time: no temporaries, no strided writes)."""
+    for i in range(len(centre_x)):
+        for axis in range(2):
+            centre = centre_x[i] if axis == 0 else centre_y[i]
+            trig, trig_lat = (cos[i], cos_lat[i]) if axis == 0 else (sin[i], sin_lat[i])
+            across, along = half_width[i] * trig_lat, half_length[i] * trig
+            total, difference = across + along, across - along
+            out[i, FRONT_LEFT, axis] = centre + total
+            out[i, REAR_LEFT, axis] = centre + difference
+            out[i, REAR_RIGHT, axis] = centre - total
+            out[i, FRONT_RIGHT, axis] = centre - difference
 
 
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
@@ -232,19 +245,32 @@ def polygon_centroid(polygon: np.ndarray) -> np.ndarray:
     """Centroids ``(..., 2)`` of simple polygons ``(..., V, 2)`` with GEOS' arithmetic (triangle fan from the
     first vertex, ``sum(area2 * (p0 + pi + pi+1)) / 3 / sum(area2)``), which shapely's ``centroid`` uses;
     the relative-angle tests of NC and TTC are sensitive to its last bit."""
-    base = polygon[..., 0, :]
-    cg_x = np.zeros(polygon.shape[:-2])
-    cg_y = np.zeros(polygon.shape[:-2])
-    area = np.zeros(polygon.shape[:-2])
-    for i in range(1, polygon.shape[-2] - 1):
-        p1, p2 = polygon[..., i, :], polygon[..., i + 1, :]
-        area2 = (p1[..., 0] - base[..., 0]) * (p2[..., 1] - base[..., 1]) - (p2[..., 0] - base[..., 0]) * (
-            p1[..., 1] - base[..., 1]
-        )
-        cg_x = cg_x + area2 * (base[..., 0] + p1[..., 0] + p2[..., 0])
-        cg_y = cg_y + area2 * (base[..., 1] + p1[..., 1] + p2[..., 1])
-        area = area + area2
-    return np.stack([cg_x / 3 / area, cg_y / 3 / area], axis=-1)
+    polygon = np.asarray(polygon, dtype=np.float64)
+    out = np.empty((*polygon.shape[:-2], 2))
+    _centroids(np.ascontiguousarray(polygon).reshape(-1, *polygon.shape[-2:]), out.reshape(-1, 2))
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _centroids(polygons, out):
+    """`polygon_centroid` of ``polygons (M, V, 2)`` into ``out (M, 2)``, one polygon at a time (the float64
+    operations of the triangle fan in GEOS' order; NaN or inf for a degenerate polygon, no error)."""
+    for m in range(len(polygons)):
+        base_x, base_y = polygons[m, 0, 0], polygons[m, 0, 1]
+        cg_x = cg_y = area = 0.0
+        for i in range(1, polygons.shape[1] - 1):
+            p1_x, p1_y, p2_x, p2_y = (
+                polygons[m, i, 0],
+                polygons[m, i, 1],
+                polygons[m, i + 1, 0],
+                polygons[m, i + 1, 1],
+            )
+            area2 = (p1_x - base_x) * (p2_y - base_y) - (p2_x - base_x) * (p1_y - base_y)
+            cg_x = cg_x + area2 * (base_x + p1_x + p2_x)
+            cg_y = cg_y + area2 * (base_y + p1_y + p2_y)
+            area = area + area2
+        out[m, 0] = cg_x / 3 / area
+        out[m, 1] = cg_y / 3 / area
 
 
 def _orientation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

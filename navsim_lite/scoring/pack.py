@@ -104,8 +104,7 @@ class ScenePack:
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         first_speed = np.concatenate([obs.first_speed() for obs in observations])
         corners = box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            centroids = polygon_centroid(corners)
+        centroids = polygon_centroid(corners)
         counts = [len(obs.tokens) for obs in observations]
         return {
             "scenes": list(scenes),

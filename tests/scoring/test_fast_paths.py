@@ -172,3 +172,53 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     expected = np.where(events.any(axis=1), events.argmax(axis=1), -1)
     assert np.array_equal(found, expected)
     assert (found >= 0).any() and (found > 0).any() and (found < 0).any()
+
+
+def test_box_corners_round_as_nuplans_vectorised_translation():
+    """The compiled corner arithmetic gives nuPlan's ``centre + ((lat * cos_lat) + (lon * cos))`` bit for bit
+    (its float64 operations one by one, numpy's trig), for arrays of extents and for scalar ones."""
+    rng = np.random.default_rng(11)
+    centres = rng.normal(0.0, 300.0, (60, 7, 2))
+    headings = rng.uniform(-4.0, 4.0, (60, 7))
+    headings[0, :3] = [0.0, -0.0, np.pi / 2]
+    for half_length, half_width in (
+        (rng.uniform(0.1, 9.0, (60, 7)), rng.uniform(0.1, 2.0, (60, 7))),
+        (2.588, 1.1485),
+    ):
+        lateral = headings + np.pi / 2.0
+        expected = np.empty((60, 7, 4, 2))
+        for axis, (trig, trig_lat) in enumerate(
+            ((np.cos(headings), np.cos(lateral)), (np.sin(headings), np.sin(lateral)))
+        ):
+            for corner, (lon, lat) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
+                expected[:, :, corner, axis] = centres[..., axis] + (
+                    (lat * half_width) * trig_lat + (lon * half_length) * trig
+                )
+        assert np.array_equal(box_corners(centres, headings, half_length, half_width), expected)
+
+
+def test_polygon_centroid_rounds_as_the_vectorised_triangle_fan():
+    """The compiled centroid gives GEOS' fan ``sum(area2 * (p0 + pi + pi+1)) / 3 / sum(area2)``, evaluated
+    array-wise in the same order, bit for bit: boxes, other polygons, and a degenerate one (NaN, no error)."""
+    from navsim_lite.geometry.boxes import polygon_centroid
+
+    rng = np.random.default_rng(12)
+    for polygons in (box_corners(rng.normal(0.0, 400.0, (50, 3, 2)), rng.uniform(-4, 4, (50, 3)), 2.4, 1.0),
+                     rng.normal(0.0, 5.0, (40, 9, 2))):  # fmt: skip
+        polygons.reshape(-1, *polygons.shape[-2:])[0] = (
+            0.0  # a degenerate polygon: all vertices at the origin
+        )
+        base = polygons[..., 0, :]
+        cg_x = cg_y = area = np.zeros(polygons.shape[:-2])
+        for i in range(1, polygons.shape[-2] - 1):
+            p1, p2 = polygons[..., i, :], polygons[..., i + 1, :]
+            area2 = (p1[..., 0] - base[..., 0]) * (p2[..., 1] - base[..., 1]) - (
+                p2[..., 0] - base[..., 0]
+            ) * (p1[..., 1] - base[..., 1])
+            cg_x = cg_x + area2 * (base[..., 0] + p1[..., 0] + p2[..., 0])
+            cg_y = cg_y + area2 * (base[..., 1] + p1[..., 1] + p2[..., 1])
+            area = area + area2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            expected = np.stack([cg_x / 3 / area, cg_y / 3 / area], axis=-1)
+        found = polygon_centroid(polygons)
+        assert np.array_equal(found, expected, equal_nan=True) and np.isnan(found.reshape(-1, 2)[0]).all()
