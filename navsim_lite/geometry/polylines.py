@@ -123,13 +123,19 @@ class PackedPolylines:
             self.start[g, :n], self.end[g, :n], self.delta[g, :n] = line.start, line.points[1:], line.delta
             self.length2[g, :n], self.lengths[g, :n] = line.length2, line.lengths
             self.start_measure[g, :n] = line.start_measure
-            for c in range(-(-n // CHUNK_SEGMENTS)):
-                sl = slice(c * CHUNK_SEGMENTS, min((c + 1) * CHUNK_SEGMENTS, n))
-                ends = np.concatenate([line.start[sl], line.points[1:][sl]])
-                centre = (ends.min(axis=0) + ends.max(axis=0)) / 2.0
-                self.chunk_centre[g, c] = centre
-                # a little slack so that rounding never drops the chunk of the nearest point
-                self.chunk_radius[g, c] = np.hypot(*(ends - centre).T).max() * (1 + 1e-12) + 1e-9
+            if n == 0:
+                continue
+            # all chunks at once: per chunk, the centre of the box of its segments' ends and the farthest end
+            first = np.arange(0, n, CHUNK_SEGMENTS)
+            ends = line.points[1:]
+            low = np.minimum.reduceat(np.minimum(line.start, ends), first, axis=0)
+            high = np.maximum.reduceat(np.maximum(line.start, ends), first, axis=0)
+            centre = (low + high) / 2.0
+            owner = np.repeat(centre, np.diff(np.append(first, n)), axis=0)  # each segment's chunk centre
+            reach = np.maximum(np.hypot(*(line.start - owner).T), np.hypot(*(ends - owner).T))
+            self.chunk_centre[g, : len(first)] = centre
+            # a little slack so that rounding never drops the chunk of the nearest point
+            self.chunk_radius[g, : len(first)] = np.maximum.reduceat(reach, first) * (1 + 1e-12) + 1e-9
 
     @classmethod
     def concatenate(cls, packs: list[PackedPolylines]) -> PackedPolylines:
