@@ -45,7 +45,7 @@ PARITY_CASES = Path(__file__).resolve().parents[1] / ".." / "shared" / "parity" 
 # run in README: per parity case, per realistic case, for 8,192 proposals), used only where the official
 # scorer is not built here. The machines are shared, so such figures move with the load (the same work
 # measured 200 ms per realistic case and 218 s for 8,192 proposals at another time).
-RECORDED_S = {"parity": 0.045, "realistic": 0.041, "proposals": 137.0}
+RECORDED_S = {"parity": 0.037, "realistic": 0.055, "proposals": 128.2}
 RECORDED_PROPOSALS = 8192
 
 

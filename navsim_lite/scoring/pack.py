@@ -1,7 +1,8 @@
 """The scene side of scoring: one or more `ScoringScene`s packed into arrays, once per scene.
 
 Everything here depends on the scenes only, never on the proposals, so it is computed once per scene and
-cached on it (`scene_pack`); batches of scenes concatenate their packs.
+cached on it (`scene_pack`); a batch of scenes packs all their objects in one pass and concatenates the
+scenes' map parts (`ScenePack.build`).
 """
 
 from __future__ import annotations
