@@ -282,7 +282,7 @@ class LogFile:
         if not isinstance(extra, dict):
             raise SceneLogError(self.source, "metadata extra", "is not a JSON object")
         clock_origin = values.get(CLOCK_ORIGIN_KEY, "0")
-        if not clock_origin.isdigit():
+        if not (clock_origin.isascii() and clock_origin.isdigit()):  # isdigit alone passes "²"
             raise SceneLogError(
                 self.source, f"metadata {CLOCK_ORIGIN_KEY}", f"{clock_origin!r} is not a non-negative integer"
             )
