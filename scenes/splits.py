@@ -172,25 +172,11 @@ def generate_split_with_progress(
     returns the results and the seconds it took."""
     import time
 
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from navsim_lite.progress import counting_progress
 
     total = split_spec(split).default_logs if num_logs is None else num_logs
     start = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-    ) as progress:
+    with counting_progress(console=console) as progress:
         task = progress.add_task(f"generating {split}", total=total)
 
         def done(result: LogResult) -> None:

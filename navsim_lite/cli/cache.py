@@ -27,11 +27,9 @@ def _default_cache_dir() -> Path:
 
 
 def _progress():
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from navsim_lite.progress import counting_progress
 
-    return Progress(
-        TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()
-    )
+    return counting_progress(remaining=False)
 
 
 @cache_app.command("build")

@@ -28,16 +28,8 @@ def build(
 ) -> None:
     """Compute the features and targets of every token of a split into the feature cache. Resumes:
     tokens already in the cache are kept, only the missing ones are built."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
     from navsim_lite.evaluation.sources import SceneDirSource
+    from navsim_lite.progress import counting_progress
     from navsim_lite.training.feature_cache import FeatureCache, shared_builders
 
     if agent is None:
@@ -54,15 +46,7 @@ def build(
     source = SceneDirSource(scenes, split)
     tokens = source.tokens()
     feature_cache = FeatureCache(cache)
-    columns = (
-        TextColumn("{task.description}", markup=False),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("tokens"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns) as progress:
+    with counting_progress("tokens") as progress:
         task = progress.add_task(f"features {split}", total=len(tokens))
         report = feature_cache.build(builders, source, tokens, workers, lambda: progress.advance(task))
     typer.echo(

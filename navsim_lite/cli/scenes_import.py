@@ -11,15 +11,9 @@ from navsim_lite.cli.app import scenes_app
 
 def _run_with_progress(total: int, run):
     """Run ``run(on_file_done)`` under a rich progress bar of ``total`` files."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from navsim_lite.progress import counting_progress
 
-    with Progress(
-        TextColumn("{task.description}", markup=False),  # file names
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        transient=True,
-    ) as progress:
+    with counting_progress(remaining=False, transient=True) as progress:
         task = progress.add_task("importing", total=total)
 
         def done(record) -> None:

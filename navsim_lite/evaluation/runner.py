@@ -608,24 +608,13 @@ class _Progress:
 
     def __enter__(self):
         if self.enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
+            from navsim_lite.progress import counting_progress
 
-            self._progress = Progress(
-                TextColumn("{task.description}", style="bold", markup=False),  # an agent name
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[rate]}"),
-                TextColumn("PDMS {task.fields[pdms]}"),
-                TextColumn("failed {task.fields[failed]}"),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
+            self._progress = counting_progress(
+                "{task.fields[rate]}",
+                "PDMS {task.fields[pdms]}",
+                "failed {task.fields[failed]}",
+                description_style="bold",  # an agent name
             )
             self._progress.__enter__()
             self._task = self._progress.add_task(self.label, total=self.total, rate="-", pdms="-", failed=0)

@@ -415,17 +415,6 @@ def _progress(enabled: bool, training: bool = False):
     """A rich progress bar (None when disabled); the training bar shows the loss terms, samples/s and ETA."""
     if not enabled:
         return _NoBar()
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from navsim_lite.progress import counting_progress
 
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn()]
-    if training:
-        columns += [TextColumn("{task.fields[rate]}"), TextColumn("{task.fields[losses]}")]
-    columns += [TimeElapsedColumn(), TimeRemainingColumn()]
-    return Progress(*columns)
+    return counting_progress(*(("{task.fields[rate]}", "{task.fields[losses]}") if training else ()))
