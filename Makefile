@@ -16,7 +16,14 @@ $(BIN)/python:
 install: $(BIN)/python
 	$(BIN)/pip install --progress-bar on -e .
 
+# torch with its CUDA wheels (~4 GB downloaded, ~6.5 GB installed) goes in first and alone: pip holds every
+# download of one install until it ends, so one install of everything peaks ~3 GB higher on disk
+# (the requirement as pyproject.toml's learning extra spells it)
+TORCH_REQUIREMENT = $(shell sed -n 's/^learning = \["\(torch[^"]*\)".*/\1/p' pyproject.toml)
+
 install-dev: $(BIN)/python
+	$(if $(TORCH_REQUIREMENT),,$(error pyproject.toml's learning extra no longer starts with torch: update TORCH_REQUIREMENT))
+	$(BIN)/pip install --progress-bar on "$(TORCH_REQUIREMENT)"
 	$(BIN)/pip install --progress-bar on -e ".[learning,ray,dev]"
 
 eval: install
