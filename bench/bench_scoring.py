@@ -1,10 +1,15 @@
 """Scorer speed beside official NAVSIM v1.1, on the parity cases and on realistic scenes exported as cases.
 
-Rows: each case folder scored one scene at a time, cold (the scene first seen: its per-scene structures are
-built in the timed call, as eval pays for a token) and warm (the same scene scored again), the realistic
-folders batched in one `score_scenes` call, cold; then P proposals (default 8,192: P - 1 arcs + the
-PDM-Closed reference, EP normalised over the batch as PDM-Closed does) against the scene with the most
-objects, cold and warm.
+Rows: each case folder scored one scene at a time, the first time a scene is scored in two ways and once
+more: "structures from its cache entry" (what eval does: the scene was written as a metric-cache entry,
+with its scoring structures, and read back, untimed; the timed call computes the object arrays and the
+metrics), "structures built in the call" (a fresh scene: the timed call also builds the map's polygon
+bands, grid and centreline chunks) and "scored before" (the same scene again: nothing is built). Then the
+realistic folders batched in one `score_scenes` call, first time, both ways; then P proposals (default
+8,192: P - 1 arcs + the PDM-Closed reference, EP normalised over the batch as PDM-Closed does) against the
+scene with the most objects, first time (built in the call) and scored before. Loading an entry is timed
+on its own (CPU time, printed below the table) and is in no row, as the official timing leaves out
+unpickling its metric cache.
 
 Where the official scorer is built (``--oracle DIR`` or ``$NAVSIM_ORACLE_DIR``: a folder with
 ``venv/bin/python`` and ``time_official.py``, see ../shared/oracle), it is timed on the same cases in the
@@ -29,6 +34,7 @@ import argparse
 import copy
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -69,27 +75,66 @@ def _timed(fn) -> float:
     return time.perf_counter() - start
 
 
-def _one_at_a_time(cases: list[dict], repeats: int) -> tuple[float, float]:
-    """Best total seconds over ``repeats`` for scoring each case alone, cold (fresh scenes: the parse is not
-    timed, the per-scene packing is) and warm (the same scenes again)."""
+class EntryScenes:
+    """The case scenes as eval meets them: each written as a metric-cache entry (`save_entry`: the scene and
+    its scoring structures) and read back (`load_entry`), so that its first scoring rebuilds nothing. The
+    load is timed on its own (``load_s``), never inside a scoring row."""
+
+    def __init__(self, parsed: list, folder: Path):
+        from navsim_lite.cache.metric_cache import CacheEntry, save_entry
+
+        self.paths = []
+        for i, (scene, _, reference) in enumerate(parsed):
+            path = folder / f"{i}.npz"
+            save_entry(path, CacheEntry(scene.name, "bench", "navsim-v1.1", copy.deepcopy(scene), reference))
+            self.paths.append(path)
+
+    def load(self) -> tuple[list, float]:
+        """The loaded scenes and the seconds (CPU) their loading took."""
+        from navsim_lite.cache.metric_cache import load_entry
+
+        start = time.process_time()
+        scenes = [load_entry(path).scoring_scene for path in self.paths]
+        return scenes, time.process_time() - start
+
+
+def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dict[str, float]:
+    """Best total seconds over ``repeats`` for scoring each case alone: "entry", first time with the scene's
+    structures from its cache entry (what eval does); "scratch", first time with the structures built in
+    the call (fresh scenes: the parse is not timed, the per-scene packing is); "warm", the same scenes
+    again; and "load", loading the entries (CPU seconds)."""
     from navsim_lite.scoring import score_plans
 
     parsed = [_inputs(case) for case in cases]
-    cold = warm = np.inf
+    best = dict.fromkeys(("entry", "scratch", "warm", "load"), np.inf)
     for _ in range(repeats):
-        fresh = copy.deepcopy(parsed)
-        cold = min(cold, _timed(lambda f=fresh: [score_plans(s, p, 0.5, r) for s, p, r in f]))
-        warm = min(warm, _timed(lambda f=fresh: [score_plans(s, p, 0.5, r) for s, p, r in f]))
-    return cold, warm
+        loaded, load_s = entries.load()
+        runs = {
+            "entry": [(s, p, r) for s, (_, p, r) in zip(loaded, parsed, strict=True)],
+            "scratch": copy.deepcopy(parsed),
+        }
+        best["load"] = min(best["load"], load_s)
+        for kind, inputs in runs.items():
+            best[kind] = min(
+                best[kind], _timed(lambda f=inputs: [score_plans(s, p, 0.5, r) for s, p, r in f])
+            )
+        best["warm"] = min(
+            best["warm"], _timed(lambda f=runs["scratch"]: [score_plans(s, p, 0.5, r) for s, p, r in f])
+        )
+    return best
 
 
-def _batched_cold(cases: list[dict], repeats: int) -> float:
+def _batched_cold(cases: list[dict], repeats: int, entries: EntryScenes | None = None) -> float:
+    """Best seconds for scoring all cases in one `score_scenes` call, first time: with the structures from
+    the cache entries where ``entries`` are given, else built in the call."""
     from navsim_lite.scoring import score_scenes
 
     parsed = [_inputs(case) for case in cases]
     best = np.inf
     for _ in range(repeats):
         scenes, plans, references = zip(*copy.deepcopy(parsed), strict=True)
+        if entries is not None:
+            scenes = entries.load()[0]
         best = min(
             best, _timed(lambda s=scenes, p=plans, r=references: score_scenes(list(s), list(p), list(r)))
         )
@@ -125,10 +170,11 @@ def _proposals(case: dict, plans: np.ndarray, repeats: int):
     return cold, warm, scores
 
 
-def _warm_up(cases: list[dict]) -> None:
+def _warm_up(cases: list[dict], folder: Path) -> None:
     """Run every timed path once, untimed, on every case (compiled kernels load on their first call, some
     only for explanations that few cases need; that is not a per-scene cost)."""
-    _one_at_a_time(cases, 1)
+    entries = EntryScenes([_inputs(case) for case in cases], folder)
+    _one_at_a_time(cases, 1, entries)
     _batched_cold(cases[:2], 1)
     _proposals(cases[0], vocabulary(127), 1)  # enough points for the raster path
 
@@ -206,26 +252,48 @@ def main() -> int:
     print(
         f"{os.cpu_count()} CPUs, numpy {np.__version__}; official: {official.root if official else 'recorded figures'}"
     )
-    _warm_up([case for folder in folders for case in _load_cases(folder)])
+    scratch = Path(tempfile.mkdtemp(prefix="bench-scoring-"))
+    _warm_up([case for folder in folders for case in _load_cases(folder)], scratch / "warm-up")
     print("| work | official | navsim-lite | ratio |\n|---|---|---|---|")
     realistic: list[dict] = []
     realistic_official = 0.0
+    loads: list[str] = []
     for folder in folders:
         cases = _load_cases(folder)
         kind = "parity" if folder == PARITY_CASES.resolve() else "realistic"
         if kind == "realistic":
             realistic += cases
         official_s = official.cases_s(folder, args.repeats) if official else RECORDED_S[kind] * len(cases)
-        cold, warm = _one_at_a_time(cases, args.repeats)
+        entries = EntryScenes([_inputs(case) for case in cases], scratch / folder.name)
+        ours = {k: v / len(cases) for k, v in _one_at_a_time(cases, args.repeats, entries).items()}
         name = f"{folder.name}: {len(cases)} {kind} scenes, per scene"
-        _row(f"{name}, first time scored", official_s / len(cases), cold / len(cases), official is None)
-        _row(f"{name}, scored before", official_s / len(cases), warm / len(cases), official is None)
+        recorded = official is None
+        _row(
+            f"{name}, first time scored, structures from its cache entry (eval)",
+            official_s / len(cases),
+            ours["entry"],
+            recorded,
+        )
+        _row(
+            f"{name}, first time scored, structures built in the call",
+            official_s / len(cases),
+            ours["scratch"],
+            recorded,
+        )
+        _row(f"{name}, scored before", official_s / len(cases), ours["warm"], recorded)  # fmt: skip
+        loads.append(f"{folder.name} {_fmt(ours['load'])}")
         if kind == "realistic":
             realistic_official += official_s
     if realistic:
-        batched = _batched_cold(realistic, args.repeats)
-        _row(f"{len(realistic)} realistic scenes batched, first time, per scene",
-             realistic_official / len(realistic), batched / len(realistic), official is None)  # fmt: skip
+        entries = EntryScenes([_inputs(case) for case in realistic], scratch / "batched")
+        for label, batch_entries in (
+            ("structures from the cache entries", entries),
+            ("structures built in the call", None),
+        ):
+            batched = _batched_cold(realistic, args.repeats, batch_entries)
+            _row(f"{len(realistic)} realistic scenes batched, first time, {label}, per scene",
+                 realistic_official / len(realistic), batched / len(realistic), official is None)  # fmt: skip
+    print(f"\nLoading a cache entry (CPU, per scene; in no row above): {', '.join(loads)}.")
     if args.proposals and realistic:
         case = max(realistic, key=lambda c: len({o["token"] for frame in c["observations"] for o in frame}))
         plans = vocabulary(args.proposals - 1)
@@ -238,8 +306,9 @@ def main() -> int:
             official_s = RECORDED_S["proposals"] * args.proposals / RECORDED_PROPOSALS
         objects = len({o["token"] for frame in case["observations"] for o in frame})
         label = f"{args.proposals:,} proposals, {case['name']} ({objects} objects, {len(case['map']['polygons'])} polygons)"
-        _row(f"{label}, first time", official_s, cold, official is None)
+        _row(f"{label}, first time, structures built in the call", official_s, cold, official is None)
         _row(f"{label}, scored before", official_s, warm, official is None)
+    shutil.rmtree(scratch, ignore_errors=True)
     return 0
 
 

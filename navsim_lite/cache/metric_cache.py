@@ -1,4 +1,6 @@
-"""The metric cache: per token the PDM-Closed reference and the scorer's `ScoringScene`, on disk.
+"""The metric cache: per token the PDM-Closed reference, the scorer's `ScoringScene` and the scorer's
+structures of that scene (object corners and centroids, the map's polygon bands and grid, the centreline
+chunks: `navsim_lite.scoring.pack.pack_structures`), on disk, so that scoring a token never rebuilds them.
 
 Layout: ``ROOT/PROFILE/LOG/TOKEN.npz``. Each file records the key it was built for: a digest of the
 scene's content, of the scorer, simulator and planner code, and of the profile. `MetricCache.get`
@@ -9,6 +11,7 @@ what it must; scoring a plan against a valid entry never re-runs PDM-Closed.
 from __future__ import annotations
 
 import hashlib
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,12 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from navsim_lite.cache.scene import scene_digest
-from navsim_lite.cache.store import CacheFileError, load_record, read_meta, save_record
+from navsim_lite.cache.store import ArrayBundle, CacheFileError, load_record, read_meta, save_record
 from navsim_lite.scene.log import parse_token
 from navsim_lite.scene.scene import Scene
 
 REFERENCE_INTERVAL_S = 0.1
-FORMAT = "navsim-lite-metric-cache/1"
+# 2: entries hold the scene's scoring structures. An entry of another format is rebuilt, saying so once.
+FORMAT = "navsim-lite-metric-cache/2"
 # Code the entries depend on (packages or modules): the scorer, the simulator, the geometry they use,
 # the reference planner (not the MPC, which no entry uses) and the cache's own scene building.
 _CODE = (
@@ -166,11 +170,11 @@ class MetricCache:
         key = entry_key(scene, self.profile)
         if path.is_file():
             try:
-                record, meta = load_record(path)
-                if meta.get("key") == key:
-                    return CacheEntry(
-                        scene.token, key, self.profile, record["scoring_scene"], record["reference_poses"]
-                    )
+                entry = load_entry(path)
+                if entry.key == key:
+                    return entry
+            except OldFormatError as error:
+                _note_old_format(self.root, error)
             except (CacheFileError, KeyError, TypeError):
                 pass  # unreadable or from an older layout: rebuild below
         entry = build_entry(scene, self.profile)
@@ -178,10 +182,51 @@ class MetricCache:
         return entry
 
     def put(self, entry: CacheEntry) -> None:
-        save_record(
-            self.path(entry.token),
-            {"scoring_scene": entry.scoring_scene, "reference_poses": entry.reference_poses},
-            {"key": entry.key, "token": entry.token, "profile": entry.profile, "format": FORMAT},
+        save_entry(self.path(entry.token), entry)
+
+
+class OldFormatError(CacheFileError):
+    """An entry written in another `FORMAT`."""
+
+
+def save_entry(path: Path, entry: CacheEntry) -> None:
+    """Write ``entry`` with its scoring scene's structures (`pack_structures`)."""
+    from navsim_lite.scoring.pack import pack_structures
+
+    record = {
+        "scoring_scene": entry.scoring_scene,
+        "reference_poses": entry.reference_poses,
+        "structures": ArrayBundle(pack_structures(entry.scoring_scene)),
+    }
+    meta = {"key": entry.key, "token": entry.token, "profile": entry.profile, "format": FORMAT}
+    save_record(path, record, meta)
+
+
+def load_entry(path: Path) -> CacheEntry:
+    """The entry `save_entry` wrote, its scoring scene carrying the stored structures (so that scoring it
+    rebuilds nothing); `OldFormatError` for an entry of another format."""
+    from navsim_lite.scoring.pack import attach_structures
+
+    record, meta = load_record(path)
+    if meta.get("format") != FORMAT:
+        raise OldFormatError(f"{path}: format {meta.get('format')!r}, this navsim-lite reads {FORMAT!r}")
+    attach_structures(record["scoring_scene"], record["structures"].arrays)
+    return CacheEntry(
+        meta["token"], meta["key"], meta["profile"], record["scoring_scene"], record["reference_poses"]
+    )
+
+
+_NOTED_ROOTS: set[Path] = set()
+
+
+def _note_old_format(root: Path, error: OldFormatError) -> None:
+    """One line per cache folder and process when entries of another format are met (and rebuilt)."""
+    if root not in _NOTED_ROOTS:
+        _NOTED_ROOTS.add(root)
+        print(
+            f"metric cache {root}: {error} (entries now hold the scene's scoring structures); "
+            "rebuilding such entries",
+            file=sys.stderr,
         )
 
 

@@ -1,9 +1,10 @@
 """Dataclasses of arrays to and from a flat ``.npz`` (``allow_pickle=False``), written atomically.
 
 Arrays are stored as they are; scalars, strings and tuples of strings go into one JSON record;
-nested dataclasses recurse (fields starting with ``_`` are derived caches and are skipped); lists of `Polygon` are flattened to vertex and ring-offset arrays; lists of frozensets of strings
-(per-step red lanes) go into the JSON record as sorted lists. The
-classes to rebuild are recorded by name and must live in ``navsim_lite``: loading never runs
+nested dataclasses recurse (fields starting with ``_`` are derived caches and are skipped); lists of
+`Polygon` are flattened to vertex and ring-offset arrays (and load as `FlatPolygons`); lists of frozensets
+of strings (per-step red lanes) go into the JSON record as sorted lists; an `ArrayBundle` (many named
+arrays) is stored as one byte array. The classes to rebuild are recorded by name and must live in ``navsim_lite``: loading never runs
 arbitrary code and never unpickles.
 """
 
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from navsim_lite.errors import NavsimLiteError
-from navsim_lite.scene.map import Polygon
+from navsim_lite.scene.map import FlatPolygons, Polygon
 
 _META_KEY = "__meta__"
 # zlib's fastest level: half the time of the default (a metric-cache entry ~9 instead of ~17 ms on a real
@@ -53,26 +54,71 @@ def _load_class(name: str, path: str):
     return obj
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class ArrayBundle:
+    """Named arrays stored as one byte array and an index in the JSON record: every stored array costs a
+    member lookup and a header parse when loaded (~50-200 us here), so the few dozen small arrays of a
+    scene's scoring structures would cost more to load one by one than they save. Integer arrays are
+    stored in the narrowest integer type that holds their values (a third of the bytes to inflate) and
+    widened again on load, so loaded arrays equal the saved ones, dtype included (floats are views of the
+    byte array)."""
+
+    arrays: dict[str, np.ndarray]
+
+
+_NARROW = (np.int8, np.int16, np.int32)
+
+
+def _narrowest(value: np.ndarray) -> np.dtype:
+    if value.dtype.kind not in "iu" or value.size == 0:
+        return value.dtype
+    low, high = value.min(), value.max()
+    for dtype in _NARROW:
+        info = np.iinfo(dtype)
+        if info.min <= low and high <= info.max:
+            return np.dtype(dtype)
+    return value.dtype
+
+
+def _encode_bundle(bundle: ArrayBundle, key: str, arrays: dict) -> dict:
+    """One byte array holding every array (narrowed), each at an offset aligned to 8 bytes."""
+    chunks: list[bytes] = []
+    index = []
+    offset = 0
+    for name, value in bundle.arrays.items():
+        value = np.asarray(value)
+        if value.dtype == object:
+            raise TypeError(f"{key}.{name}: object arrays cannot be stored without pickle")
+        stored = _narrowest(value)
+        data = np.ascontiguousarray(value, dtype=stored).tobytes()
+        index.append([name, value.dtype.name, stored.name, list(value.shape), offset])
+        chunks.append(data + bytes(-len(data) % 8))
+        offset += len(chunks[-1])
+    arrays[f"{key}.bytes"] = np.frombuffer(b"".join(chunks), dtype=np.uint8)
+    return {"kind": "bundle", "index": index}
+
+
+def _decode_bundle(spec: dict, key: str, arrays) -> ArrayBundle:
+    blob = arrays[f"{key}.bytes"]
+    out = {}
+    for name, dtype, stored, shape, offset in spec["index"]:
+        stored = np.dtype(stored)
+        size = int(np.prod(shape, dtype=np.int64)) * stored.itemsize
+        flat = blob[offset : offset + size].view(stored)
+        out[name] = flat.astype(dtype, copy=False).reshape(shape)
+    return ArrayBundle(out)
+
+
 def _flatten_polygons(polygons: list[Polygon], key: str, arrays: dict) -> dict:
-    rings, ring_counts = [], []
-    for polygon in polygons:
-        ring_counts.append(len(polygon.rings))
-        rings.extend(polygon.rings)
-    arrays[f"{key}.vertices"] = np.concatenate(rings) if rings else np.zeros((0, 2))
-    arrays[f"{key}.ring_sizes"] = np.array([len(r) for r in rings], dtype=np.int64)
-    arrays[f"{key}.ring_counts"] = np.array(ring_counts, dtype=np.int64)
+    flat = FlatPolygons.of(polygons)
+    arrays[f"{key}.vertices"] = flat.vertices
+    arrays[f"{key}.ring_sizes"] = flat.ring_sizes
+    arrays[f"{key}.ring_counts"] = flat.ring_counts
     return {"kind": "polygons"}
 
 
-def _unflatten_polygons(key: str, arrays) -> list[Polygon]:
-    vertices = arrays[f"{key}.vertices"]
-    bounds = np.concatenate([[0], np.cumsum(arrays[f"{key}.ring_sizes"])])
-    rings = [vertices[bounds[i] : bounds[i + 1]] for i in range(len(bounds) - 1)]
-    out, r = [], 0
-    for count in arrays[f"{key}.ring_counts"]:
-        out.append(Polygon(rings[r], tuple(rings[r + 1 : r + count])))
-        r += count
-    return out
+def _unflatten_polygons(key: str, arrays) -> FlatPolygons:
+    return FlatPolygons(arrays[f"{key}.vertices"], arrays[f"{key}.ring_sizes"], arrays[f"{key}.ring_counts"])
 
 
 def _encode(value: Any, key: str, arrays: dict) -> Any:
@@ -81,12 +127,16 @@ def _encode(value: Any, key: str, arrays: dict) -> Any:
             raise TypeError(f"{key}: object arrays cannot be stored without pickle")
         arrays[key] = value
         return {"kind": "array"}
+    if isinstance(value, ArrayBundle):
+        return _encode_bundle(value, key, arrays)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         fields = {
             f.name: _encode(getattr(value, f.name), f"{key}.{f.name}", arrays)
             for f in dataclasses.fields(value)
         }
         return {"kind": "dataclass", "class": _class_name(value), "fields": fields}
+    if isinstance(value, FlatPolygons):
+        return _flatten_polygons(value, key, arrays)
     if isinstance(value, (list, tuple)) and value and all(isinstance(v, Polygon) for v in value):
         return _flatten_polygons(list(value), key, arrays)
     if isinstance(value, list) and value and all(isinstance(v, frozenset) for v in value):
@@ -116,6 +166,8 @@ def _decode(spec: dict, key: str, arrays, path: str) -> Any:
         return cls(**{name: _decode(s, f"{key}.{name}", arrays, path) for name, s in spec["fields"].items()})
     if kind == "polygons":
         return _unflatten_polygons(key, arrays)
+    if kind == "bundle":
+        return _decode_bundle(spec, key, arrays)
     if kind == "tuple":
         return tuple(spec["value"])
     if kind == "list":

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from navsim_lite.scene.map import FlatPolygons
+
 # `PolygonIndex`: below this many query points the exact test on the bounding-box candidates is cheaper
 # than building the rasters.
 RASTER_MIN_POINTS = 4096
@@ -237,13 +239,38 @@ def pad_concatenate(arrays: list[np.ndarray], fill) -> np.ndarray:
 
 
 @njit(cache=True)
+def _ring_edges_flat(vertices, ring_sizes):
+    """``(V, 2, 2)`` the edges of flat rings (``vertices (V, 2)``, ``ring_sizes``), edge i from vertex i to
+    the next vertex of its ring."""
+    edges = np.empty((len(vertices), 2, 2))
+    vertex = 0
+    for n in ring_sizes:
+        for i in range(n):
+            a, b = vertex + i, vertex + (i + 1) % n
+            edges[a, 0, 0], edges[a, 0, 1] = vertices[a, 0], vertices[a, 1]
+            edges[a, 1, 0], edges[a, 1, 1] = vertices[b, 0], vertices[b, 1]
+        vertex += n
+    return edges
+
+
+@njit(cache=True)
+def _swap_edges(edges, edge_start, edge_count, swap):
+    """Into each polygon's band frame: x and y exchanged in the edges of the polygons with ``swap``."""
+    for k in range(len(swap)):
+        if swap[k]:
+            for w in range(edge_start[k], edge_start[k] + edge_count[k]):
+                for end in range(2):
+                    edges[w, end, 0], edges[w, end, 1] = edges[w, end, 1], edges[w, end, 0]
+
+
+@njit(cache=True)
 def _build_bands(vertices, ring_sizes, rings_per_polygon):
     """Edges and band structure of K polygons given as flat rings (``vertices (V, 2)``, ``ring_sizes``,
     ``rings_per_polygon (K,)``, exterior first): see `PackedPolygons`. Bands run across the y-range, or
     across the x-range with the axes swapped (a reflection keeps inside and outside), whichever puts fewer
     edges in the fullest band; each band lists, in edge order, the edges whose y-range meets it."""
     num_polygons = len(rings_per_polygon)
-    edges = np.empty((len(vertices), 2, 2))
+    edges = _ring_edges_flat(vertices, ring_sizes)
     swap = np.zeros(num_polygons, dtype=np.bool_)
     band_low = np.zeros(num_polygons)
     band_height = np.ones(num_polygons)
@@ -258,11 +285,7 @@ def _build_bands(vertices, ring_sizes, rings_per_polygon):
         edge_start[k] = e
         for j in range(rings_per_polygon[k]):
             n = ring_sizes[ring]
-            for i in range(n):
-                a, b = vertex + i, vertex + (i + 1) % n
-                edges[e, 0, 0], edges[e, 0, 1] = vertices[a, 0], vertices[a, 1]
-                edges[e, 1, 0], edges[e, 1, 1] = vertices[b, 0], vertices[b, 1]
-                e += 1
+            e += n
             if j == 0:  # the bounds are the exterior's
                 for axis in range(2):
                     bounds[k, axis] = vertices[vertex : vertex + n, axis].min()
@@ -295,10 +318,7 @@ def _build_bands(vertices, ring_sizes, rings_per_polygon):
                     hi = max(edges[w, 0, axis], edges[w, 1, axis])
                     first_band[w] = int(min(max(np.floor((lo - low) / height), 0.0), SLABS - 1.0))
                     last_band[w] = int(min(max(np.floor((hi - low) / height), 0.0), SLABS - 1.0))
-        if swap[k]:
-            for w in range(start, stop):
-                for end in range(2):
-                    edges[w, end, 0], edges[w, end, 1] = edges[w, end, 1], edges[w, end, 0]
+    _swap_edges(edges, edge_start, edge_count, swap)
     band_start = np.zeros((num_polygons, SLABS), dtype=np.int64)
     members = np.empty(band_count.sum(), dtype=np.int32)
     m = 0
@@ -317,13 +337,9 @@ def _build_bands(vertices, ring_sizes, rings_per_polygon):
 
 
 def _band_structure(polygons) -> tuple[np.ndarray, ...]:
-    """`_build_bands` of a list of `Polygon`."""
-    rings_of = [polygon.rings for polygon in polygons]  # once each: a crop has thousands of rings
-    rings = [ring for polygon_rings in rings_of for ring in polygon_rings]
-    vertices = np.concatenate(rings).astype(np.float64, copy=False) if rings else np.zeros((0, 2))
-    ring_sizes = np.fromiter(map(len, rings), dtype=np.int64, count=len(rings))
-    rings_per_polygon = np.fromiter(map(len, rings_of), dtype=np.int64, count=len(rings_of))
-    return _build_bands(vertices, ring_sizes, rings_per_polygon)
+    """`_build_bands` of a list of `Polygon` (or `FlatPolygons`)."""
+    flat = FlatPolygons.of(polygons)
+    return _build_bands(flat.vertices, flat.ring_sizes, flat.ring_counts)
 
 
 @njit(cache=True)
@@ -667,15 +683,62 @@ class PackedPolygons:
         group ``group[r]``; ``masks (4, G, K)``: lane, drivable, on-route and intersection polygons."""
         coords = np.ascontiguousarray(coords, dtype=np.float64)
         masks = np.ascontiguousarray(masks)
-        grid = getattr(self, "_grid", None)
-        if grid is None or not np.array_equal(grid[0], masks):
-            relevant = masks[0] | masks[1] | masks[3]
-            grid = self._grid = (masks.copy(), _build_grid(self.bounds, relevant, GRID_CELL_M))
         rasters, use_raster = self._rasters_for(coords.shape[0] * coords.shape[1] * 6)
         return _area_flags(
             coords, np.ascontiguousarray(rear_axles, dtype=np.float64), np.asarray(group, dtype=np.int64),
-            self.bounds, masks, self.band_arrays, grid[1], rasters, use_raster,
+            self.bounds, masks, self.band_arrays, self.grid(masks), rasters, use_raster,
         )  # fmt: skip
+
+    def grid(self, masks: np.ndarray) -> tuple:
+        """`_build_grid` of the polygons that `area_flags` reads under ``masks (4, G, K)``, cached for the
+        last masks asked for."""
+        grid = getattr(self, "_grid", None)
+        if grid is None or not np.array_equal(grid[0], masks):
+            relevant = masks[0] | masks[1] | masks[3]
+            grid = self._grid = (np.array(masks), _build_grid(self.bounds, relevant, GRID_CELL_M))
+        return grid[1]
+
+    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "cell")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """What this single-group pack holds (and its grid, where built) as named arrays, for storing, but
+        the edges (the rings' vertices again, rebuilt by `from_arrays`) and the rasters (built only for
+        queries of many thousand points)."""
+        if self.num_groups != 1:
+            raise ValueError(f"PackedPolygons.arrays: one group only, this pack has {self.num_groups}")
+        out = {
+            name: np.asarray(value)
+            for name, value in vars(self).items()
+            if not name.startswith("_") and name != "edges"
+        }
+        grid = getattr(self, "_grid", None)
+        if grid is not None:
+            out["grid.masks"] = grid[0]
+            out.update(
+                {
+                    f"grid.{name}": np.asarray(part)
+                    for name, part in zip(self._GRID_PARTS, grid[1], strict=True)
+                }
+            )
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], vertices, ring_sizes) -> PackedPolygons:
+        """The pack whose `arrays` these are, of the polygons given as flat rings (``vertices (V, 2)``,
+        ``ring_sizes``, polygon by polygon, exterior first): the same arrays bit for bit, the edges copied
+        from the vertices."""
+        out = cls.__new__(cls)
+        for name, value in arrays.items():
+            if not name.startswith("grid."):
+                setattr(out, name, int(value) if value.ndim == 0 else value)
+        out.edges = _ring_edges_flat(
+            np.asarray(vertices, dtype=np.float64).reshape(-1, 2), np.asarray(ring_sizes, dtype=np.int64)
+        )
+        _swap_edges(out.edges, out.edge_start[0], out.edge_count[0], out.swap[0])
+        if "grid.masks" in arrays:
+            parts = [arrays[f"grid.{name}"] for name in cls._GRID_PARTS]
+            out._grid = (arrays["grid.masks"], (*parts[:-1], float(parts[-1])))
+        return out
 
 
 _NO_RASTERS = (np.zeros(0, dtype=np.uint8), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64),

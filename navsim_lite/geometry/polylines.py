@@ -149,6 +149,16 @@ class PackedPolylines:
             setattr(out, name, pad_concatenate([getattr(p, name) for p in packs], fill))
         return out
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The segment and chunk arrays by name, for storing."""
+        return dict(vars(self))
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> PackedPolylines:
+        out = cls.__new__(cls)
+        out.__dict__.update(arrays)
+        return out
+
     def _nearest(self, points: np.ndarray, group: np.ndarray):
         """Per point ``(R, M)``: distance to, and measure along, the first nearest segment of its polyline."""
         owner = np.repeat(np.asarray(group, dtype=np.int64), points.shape[1])

@@ -7,7 +7,7 @@ oncoming-traffic flags; the lane graph (successors, roadblocks) gives the route 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -76,6 +76,47 @@ class Polygon:
             bounds = float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
             object.__setattr__(self, "_bounds", bounds)
         return bounds
+
+
+class FlatPolygons(Sequence):
+    """A list of `Polygon` held as flat rings (``vertices (V, 2)``, ``ring_sizes (rings,)``, ``ring_counts
+    (K,)`` rings per polygon, exterior first), the polygons built on first access: a metric-cache entry
+    loads its map crop this way (thousands of rings, half the time of loading an entry if built as
+    polygons), and scoring reads only the flat arrays."""
+
+    def __init__(self, vertices: np.ndarray, ring_sizes: np.ndarray, ring_counts: np.ndarray):
+        self.vertices, self.ring_sizes, self.ring_counts = vertices, ring_sizes, ring_counts
+        self._polygons: list[Polygon] | None = None
+
+    @classmethod
+    def of(cls, polygons) -> FlatPolygons:
+        """The flat rings of ``polygons`` (a `FlatPolygons` is returned as it is)."""
+        if isinstance(polygons, FlatPolygons):
+            return polygons
+        rings_of = [polygon.rings for polygon in polygons]
+        rings = [ring for polygon_rings in rings_of for ring in polygon_rings]
+        return cls(
+            np.concatenate(rings).astype(np.float64, copy=False) if rings else np.zeros((0, 2)),
+            np.fromiter(map(len, rings), dtype=np.int64, count=len(rings)),
+            np.fromiter(map(len, rings_of), dtype=np.int64, count=len(rings_of)),
+        )
+
+    def __len__(self) -> int:
+        return len(self.ring_counts)
+
+    def __getitem__(self, index):
+        return self.polygons()[index]
+
+    def polygons(self) -> list[Polygon]:
+        if self._polygons is None:
+            bounds = np.concatenate([[0], np.cumsum(self.ring_sizes)])
+            rings = [self.vertices[bounds[i] : bounds[i + 1]] for i in range(len(bounds) - 1)]
+            out, r = [], 0
+            for count in self.ring_counts:
+                out.append(Polygon(rings[r], tuple(rings[r + 1 : r + count])))
+                r += count
+            self._polygons = out
+        return self._polygons
 
 
 def _as_ring(points) -> np.ndarray:

@@ -16,7 +16,7 @@ from navsim_lite.geometry.boxes import box_corners, polygon_centroid
 from navsim_lite.geometry.polygons import PackedPolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
-from navsim_lite.scene.map import DRIVABLE_LAYERS, LANE_LAYERS, MapLayer
+from navsim_lite.scene.map import DRIVABLE_LAYERS, LANE_LAYERS, FlatPolygons, MapLayer
 from navsim_lite.scene.tracks import AGENT_TYPES
 from navsim_lite.scoring.scoring_scene import ScoringScene
 
@@ -79,10 +79,7 @@ class ScenePack:
             raise InputError(f"scenes scored together need the same number of frames, got {frames}")
         if len(scenes) == 1:
             return cls(**cls._objects(scenes), **cls._map(scenes[0]))
-        maps = [
-            vars(scene._scoring_pack) if hasattr(scene, "_scoring_pack") else cls._map(scene)
-            for scene in scenes
-        ]
+        maps = [cls._map(scene) for scene in scenes]
         polygon_masks = {name: pad_concatenate([m[name] for m in maps], False)
                          for name in ("is_lane", "is_drivable", "is_on_route", "is_intersection")}  # fmt: skip
         return cls(
@@ -124,7 +121,15 @@ class ScenePack:
 
     @staticmethod
     def _map(scene: ScoringScene) -> dict:
-        """The map arrays of one scene: its polygons, their layer masks ``(1, K)`` and its centreline."""
+        """The map arrays of one scene: its polygons, their layer masks ``(1, K)`` and its centreline; cached
+        on the scene (`attach_structures` puts a metric-cache entry's there)."""
+        cached = getattr(scene, "_scoring_map", None)
+        if cached is None:
+            cached = scene._scoring_map = ScenePack._build_map(scene)
+        return dict(cached)
+
+    @staticmethod
+    def _build_map(scene: ScoringScene) -> dict:
         layers = scene.map.layers
         is_lane = np.isin(layers, [layer.value for layer in LANE_LAYERS])
         masks = np.zeros((4, 1, max(len(scene.map), 1)), dtype=bool)
@@ -142,6 +147,37 @@ class ScenePack:
             "is_intersection": masks[3],
             "centerlines": PackedPolylines([scene.centerline[:, :2]]),
         }
+
+
+_MAP_MASKS = ("is_lane", "is_drivable", "is_on_route", "is_intersection")
+
+
+def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:
+    """The map part of the scene's pack (its polygons' bands, bounds and the grid that `area_flags` reads,
+    the layer masks, the centreline chunks) as named arrays: what a metric-cache entry stores so that
+    scoring the scene the first time does not rebuild them. The object arrays are not stored: computed
+    from the boxes in about a millisecond, they would triple an entry's size and cost more to load."""
+    parts = ScenePack._map(scene)
+    parts["polygons"].grid(np.stack([parts[name] for name in _MAP_MASKS]))
+    out = {name: parts[name] for name in _MAP_MASKS}
+    out.update({f"polygons.{name}": value for name, value in parts["polygons"].arrays().items()})
+    out.update({f"centerlines.{name}": value for name, value in parts["centerlines"].arrays().items()})
+    return out
+
+
+def attach_structures(scene: ScoringScene, arrays: dict[str, np.ndarray]) -> None:
+    """Make ``arrays`` (`pack_structures` of this scene's content) the scene's cached map part."""
+    parts: dict[str, dict[str, np.ndarray]] = {"polygons": {}, "centerlines": {}}
+    for name, value in arrays.items():
+        part, _, rest = name.partition(".")
+        if rest:
+            parts[part][rest] = value
+    rings = FlatPolygons.of(scene.map.polygons)  # a loaded entry's: its flat arrays, nothing built
+    scene._scoring_map = {
+        **{name: arrays[name] for name in _MAP_MASKS},
+        "polygons": PackedPolygons.from_arrays(parts["polygons"], rings.vertices, rings.ring_sizes),
+        "centerlines": PackedPolylines.from_arrays(parts["centerlines"]),
+    }
 
 
 def scene_pack(scene: ScoringScene) -> ScenePack:

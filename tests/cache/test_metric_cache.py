@@ -1,3 +1,4 @@
+import copy
 import hashlib
 import json
 from pathlib import Path
@@ -7,6 +8,7 @@ import pytest
 
 import navsim_lite.cache.metric_cache as metric_cache
 from navsim_lite.cache.metric_cache import MetricCache, build_cache
+from navsim_lite.cache.store import load_record, read_meta, save_record
 from navsim_lite.cli import main
 from navsim_lite.io import SceneSet, write_log
 from tests.fixtures.roads import block_road_log
@@ -154,3 +156,56 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "no split 'nope'" in capsys.readouterr().err
     with pytest.raises(Exception, match="unknown scorer profile"):
         MetricCache(tmp_path, None, profile="v9")
+
+
+def _all_columns(result) -> dict:
+    return {name: np.asarray(value) for name, value in vars(result).items() if isinstance(value, np.ndarray)}
+
+
+def test_an_entrys_stored_structures_score_as_rebuilt_ones(tmp_path):
+    from navsim_lite.scoring import score_plans
+    from navsim_lite.scoring.pack import pack_structures
+
+    log = block_road_log(objects=[dict(x=30.0, y=0.0, speed=2.0), dict(x=20.0, y=3.5, speed=9.0)])
+    token = log.tokens()[0]
+    built = MetricCache(tmp_path, _Scenes(log)).get(token)
+    fresh = copy.deepcopy(built.scoring_scene)  # no cached structures: scoring rebuilds them
+    loaded = MetricCache(tmp_path, _Scenes(log)).get(token)
+    assert hasattr(loaded.scoring_scene, "_scoring_map") and not hasattr(fresh, "_scoring_map")
+    stored, rebuilt = pack_structures(loaded.scoring_scene), pack_structures(copy.deepcopy(fresh))
+    assert list(stored) == list(rebuilt)
+    for name in stored:
+        assert (
+            stored[name].dtype == rebuilt[name].dtype and stored[name].tobytes() == rebuilt[name].tobytes()
+        ), name
+    plans = np.stack([log.scene(token).future_trajectory(), np.zeros((8, 3))])
+    plans[1, :, 0] = np.linspace(1.0, 60.0, 8)  # straight through the slower object: a collision
+    ours = score_plans(loaded.scoring_scene, plans, 0.5, loaded.reference_poses)
+    theirs = score_plans(fresh, plans, 0.5, built.reference_poses)
+    assert ours.no_at_fault_collisions.tolist() != [1.0, 1.0]  # the comparison covers a failing term
+    for name, value in _all_columns(theirs).items():
+        assert np.array_equal(_all_columns(ours)[name], value, equal_nan=True), name
+    assert ours.explanations == theirs.explanations
+    edges = [scene._scoring_map["polygons"].edges for scene in (loaded.scoring_scene, fresh)]  # not stored
+    assert edges[0].tobytes() == edges[1].tobytes() and len(edges[0]) > 0
+
+
+def test_an_entry_of_the_old_format_is_rebuilt_and_says_so(tmp_path, monkeypatch, capsys):
+    log = block_road_log(objects=[dict(x=50.0, y=0.0, speed=4.0)])
+    token = log.tokens()[0]
+    cache = MetricCache(tmp_path, _Scenes(log))
+    entry = cache.get(token)
+    record, meta = load_record(cache.path(token))
+    del record["structures"]  # as format 1 wrote it
+    save_record(cache.path(token), record, {**meta, "format": "navsim-lite-metric-cache/1"})
+    calls = _count_builds(monkeypatch)
+    monkeypatch.setattr(metric_cache, "_NOTED_ROOTS", set())
+    with pytest.raises(metric_cache.OldFormatError, match="format 'navsim-lite-metric-cache/1'"):
+        metric_cache.load_entry(cache.path(token))
+    again = cache.get(token)
+    cache.get(token)
+    assert calls == [token]  # rebuilt once, then loaded
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "navsim-lite-metric-cache/1" in err and "rebuilding" in err
+    np.testing.assert_array_equal(again.reference_poses, entry.reference_poses)
+    assert read_meta(cache.path(token))["format"] == metric_cache.FORMAT

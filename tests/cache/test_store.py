@@ -3,9 +3,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from navsim_lite.cache.store import CacheFileError, load_record, read_meta, save_record
+from navsim_lite.cache.store import ArrayBundle, CacheFileError, load_record, read_meta, save_record
 from navsim_lite.planning.forecasts import ObjectFrames
 from navsim_lite.scene import Polygon
+from navsim_lite.scene.map import FlatPolygons
 
 
 @dataclass
@@ -72,3 +73,36 @@ def test_a_class_that_has_moved_since_the_entry_was_written_is_a_cache_file_erro
     np.savez(path, **arrays)
     with pytest.raises(CacheFileError, match="no longer exists"):
         load_record(path)
+
+
+def test_an_array_bundle_round_trips_bit_for_bit_with_its_dtypes(tmp_path):
+    arrays = {
+        "floats": np.array([[np.pi, -0.0], [np.inf, np.nan]]),
+        "small": np.array([0, 5, -3], dtype=np.int64),  # stored narrowed, loaded as int64
+        "large": np.array([2**40, -1], dtype=np.int64),
+        "members": np.arange(70000, dtype=np.int32),
+        "flags": np.array([True, False]),
+        "empty": np.zeros((0, 2, 2)),
+        "scalar": np.array(2.5),
+    }
+    save_record(tmp_path / "b.npz", {"bundle": ArrayBundle(arrays)}, {})
+    loaded = load_record(tmp_path / "b.npz")[0]["bundle"].arrays
+    assert list(loaded) == list(arrays)
+    for name, value in arrays.items():
+        assert loaded[name].dtype == value.dtype and loaded[name].shape == value.shape, name
+        assert loaded[name].tobytes() == value.tobytes(), name
+
+
+def test_loaded_polygons_are_flat_until_asked_for_and_store_again_unchanged(tmp_path):
+    polygons = [
+        Polygon(np.array([[0, 0], [1, 0], [1, 1]])),
+        Polygon(np.array([[0, 0], [9, 0], [9, 9], [0, 9]]), (np.array([[1, 1], [2, 1], [2, 2]]),)),
+    ]
+    save_record(tmp_path / "a.npz", {"polygons": polygons}, {})
+    loaded = load_record(tmp_path / "a.npz")[0]["polygons"]
+    assert isinstance(loaded, FlatPolygons) and len(loaded) == 2 and loaded._polygons is None
+    np.testing.assert_array_equal(loaded.ring_counts, [1, 2])
+    assert [len(p.interiors) for p in loaded] == [0, 1]
+    np.testing.assert_array_equal(loaded[1].exterior, polygons[1].exterior)
+    save_record(tmp_path / "b.npz", {"polygons": loaded}, {})
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
