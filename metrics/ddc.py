@@ -37,9 +37,14 @@ def oncoming_progress_windows(
         mask = mask & ~in_intersection
     progress[~mask] = 0.0
     horizon = int(HORIZON_S / interval_s)
-    return np.stack(
-        [progress[:, max(0, t - horizon) : t + 1].sum(axis=-1) for t in range(progress.shape[1])], axis=-1
-    )
+    windows = np.zeros_like(progress)
+    rows = np.flatnonzero(mask.any(axis=1))  # the others' windows sum zeros only
+    if len(rows):
+        moved = progress[rows]
+        windows[rows] = np.stack(
+            [moved[:, max(0, t - horizon) : t + 1].sum(axis=-1) for t in range(moved.shape[1])], axis=-1
+        )
+    return windows
 
 
 def driving_direction_compliance(windows: np.ndarray) -> np.ndarray:

@@ -224,8 +224,8 @@ def score_plans(
     )
     if offset == 0:
         return result
-    agents = result.select(np.arange(1, len(result)))
-    agents.reference = result.select([0])
+    reference, agents = result.split([0, 1, len(result)])
+    agents.reference = reference
     return agents
 
 

@@ -8,6 +8,7 @@ scenes' map parts (`ScenePack.build`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class ScenePack:
     centerlines: PackedPolylines
     num_frames: int
 
-    @property
+    @cached_property
     def max_objects(self) -> int:
         """The most objects of one scene (at least 1): the width of per-row object results."""
         return max(int(np.diff(self.object_start).max()), 1)

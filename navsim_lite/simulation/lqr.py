@@ -126,8 +126,12 @@ def _solve_tridiagonal(diagonal: np.ndarray, rhs: np.ndarray, coupling: float) -
 
 
 def _integrate(initial: np.ndarray, derivatives: np.ndarray, dt: float) -> np.ndarray:
-    cumulative = np.cumsum(derivatives * dt, axis=-1)
-    return initial[:, None] + np.pad(cumulative, [(0, 0), (1, 0)])
+    """``initial + [0, cumsum(derivatives * dt)]`` per row (the leading 0 added too: -0.0 + 0.0 is 0.0)."""
+    out = np.empty((len(initial), derivatives.shape[-1] + 1))
+    out[:, 0] = initial + 0.0
+    np.cumsum(derivatives * dt, axis=-1, out=out[:, 1:])
+    out[:, 1:] += initial[:, None]
+    return out
 
 
 # NAVSIM's ``inverse * gain_b * Q * (v - v_ref)`` with inverse = -1 / (gain_b * Q * gain_b + R), in that order
