@@ -19,7 +19,7 @@ The official scorer is never a dependency: it runs as a subprocess of its own ve
 
 Realistic cases come from `navsim-lite eval` runs through `navsim-lite scenes export-cases`, e.g.
 
-    navsim-lite eval --agent constant_velocity --scenes /work/data/real2 --split real-nuscenes --limit 20 --out R
+    navsim-lite eval --agent constant_velocity --scenes SCENES --split real-nuscenes --limit 20 --out R
     navsim-lite scenes export-cases $(python -c "import json; print(*json.load(open('R/run.json'))['tokens'])") \\
         --plans R --out cases/real-nuscenes
     .venv/bin/python bench/bench_scoring.py cases/real-nuscenes cases/real-ngsim cases/synthetic --oracle ORACLE
