@@ -1,5 +1,5 @@
-"""The metric cache: per token the PDM-Closed reference, the scorer's `ScoringScene` and the scorer's
-structures of that scene (object corners and centroids, the map's polygon bands and grid, the centreline
+"""The metric cache: per token the PDM-Closed reference, the scorer's `ScoringScene` and the scorer's map
+structures of that scene (the polygons' bands, bounds and candidate grid, the layer masks, the centreline
 chunks: `navsim_lite.scoring.pack.pack_structures`), on disk, so that scoring a token never rebuilds them.
 
 Layout: ``ROOT/PROFILE/LOG/TOKEN.npz``. Each file records the key it was built for: a digest of the
