@@ -434,50 +434,55 @@ def _separation_bound(ego, ex: float, ey: float, box, cx: float, cy: float) -> f
 
 
 _BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is surely no closer
+_REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradii of the reach test
 
 
 @njit(cache=True)
-def nearest_boxes(ego_corners, ego_centres, corners, centres, usable, object_start, group):
+def nearest_boxes(ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group):
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
-    4, 2)`` with centres ``(R, T, 2)`` at step t against the usable objects of frame t of scene
-    ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`: ``corners (O, F, 4, 2)``,
-    ``centres (O, F, 2)``, ``usable (O, F)``, scene g's are ``object_start[g]:object_start[g + 1]``).
-    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (the index
-    in the scene; -1 there); of equal distances, the earliest step and then the lowest object.
+    4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
+    of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
+    ``corners (O, F, 4, 2)``, ``centres (O, F, 2)``, circumradii ``radius (O, F)``, ``usable (O, F)``, scene
+    g's are ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
+    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
+    earliest step and then the lowest object.
 
-    Per row, the pair with the smallest lower bound (`_separation_bound`, exact for boxes side by side
-    along the line of their centres) is measured first; the others only where their bound is below the
-    best distance so far, so a row costs about one bound per pair and a few exact distances."""
+    Per row, the pair with the closest centres is measured first; every other pair only where its centres
+    are within the best distance so far plus both circumradii (a multiply-add per pair) and its
+    `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
+    distance, so a row costs about one squared centre distance per pair and a few exact distances."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
     nearest = np.full(num_rows, -1, dtype=np.int64)
-    bounds = np.empty((num_steps, max(np.max(object_start[1:] - object_start[:-1]), 0)))
     for r in range(num_rows):
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
-        lowest, first_t, first_n = np.inf, -1, -1
+        closest, first_t, first_n = np.inf, -1, -1
         for t in range(num_steps):
             ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
             for n in range(num_objects):
-                bound = np.inf
                 if usable[base + n, t]:
-                    bound = _separation_bound(
-                        ego_corners[r, t], ex, ey, corners[base + n, t], centres[base + n, t, 0],
-                        centres[base + n, t, 1],
-                    )  # fmt: skip
-                    if bound < lowest:
-                        lowest, first_t, first_n = bound, t, n
-                bounds[t, n] = bound
+                    dx, dy = centres[base + n, t, 0] - ex, centres[base + n, t, 1] - ey
+                    if dx * dx + dy * dy < closest:
+                        closest, first_t, first_n = dx * dx + dy * dy, t, n
         if first_t < 0:
             continue
         best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
         for t in range(num_steps):
+            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
             for n in range(num_objects):
-                if bounds[t, n] >= best + _BOUND_SLACK or (t == first_t and n == first_n):
+                if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue
-                d = rectangle_distance(ego_corners[r, t], corners[base + n, t])
+                cx, cy = centres[base + n, t, 0], centres[base + n, t, 1]
+                reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
+                if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
+                    continue
+                box = corners[base + n, t]
+                if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
+                    continue
+                d = rectangle_distance(ego_corners[r, t], box)
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
         distance[r], step[r], nearest[r] = best, best_t, best_n

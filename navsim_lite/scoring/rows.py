@@ -164,8 +164,10 @@ class ProposalRows:
         return nearest_boxes(
             self.ego_boxes,
             self.centres,
+            self.ego_radius,
             pack.corners,
             pack.centres,
+            pack.radius,
             pack.usable,
             pack.object_start,
             self.row_scene,

@@ -199,9 +199,15 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     ego_corners, obj_corners = corners_of_boxes(ego), corners_of_boxes(obj)
     counts = np.array([objects, objects - 2, objects])  # ragged: scene 1 has fewer objects
     object_start = np.concatenate([[0], np.cumsum(counts)])
-    flat = [np.ascontiguousarray(np.concatenate([np.swapaxes(a[s], 0, 1)[: counts[s]] for s in range(scenes)]))
-            for a in (obj_corners, obj[..., :2], usable)]  # fmt: skip
-    distance, step, nearest = nearest_boxes(ego_corners, ego[..., :2], *flat, object_start, group)
+    radius = np.hypot(obj[..., 3], obj[..., 4]) / 2.0
+    corners, centres, radii, present = [
+        np.ascontiguousarray(np.concatenate([np.swapaxes(a[s], 0, 1)[: counts[s]] for s in range(scenes)]))
+        for a in (obj_corners, obj[..., :2], radius, usable)
+    ]  # fmt: skip
+    ego_radius = float(np.hypot(ego[..., 3], ego[..., 4]).max() / 2.0)  # one radius covering every ego box
+    distance, step, nearest = nearest_boxes(
+        ego_corners, ego[..., :2], ego_radius, corners, centres, radii, present, object_start, group
+    )
     usable[1, :, objects - 2 :] = False  # what the brute force sees of scene 1's missing objects
     every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
     every = np.where(usable[group], every, np.inf)
