@@ -438,7 +438,9 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 
 
 @njit(cache=True)
-def nearest_boxes(ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group):
+def nearest_boxes(
+    ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group
+):
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
