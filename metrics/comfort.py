@@ -79,12 +79,13 @@ def jerk(acceleration: np.ndarray, interval_s: float, window_length: int) -> np.
     return np.round(derivative(smoothed_acceleration(acceleration), interval_s, window_length), DECIMALS)
 
 
-def yaw_rate(headings: np.ndarray, interval_s: float) -> np.ndarray:
-    return np.round(derivative(phase_unwrap(headings), interval_s), DECIMALS)
+def yaw_rate(unwrapped_headings: np.ndarray, interval_s: float) -> np.ndarray:
+    """Rounded derivative of headings already unwrapped (`phase_unwrap`, done once for both yaw signals)."""
+    return np.round(derivative(unwrapped_headings, interval_s), DECIMALS)
 
 
-def yaw_acceleration(headings: np.ndarray, interval_s: float, poly_order: int = 3) -> np.ndarray:
-    return np.round(derivative(phase_unwrap(headings), interval_s, poly_order=poly_order, order=2), DECIMALS)
+def yaw_acceleration(unwrapped_headings: np.ndarray, interval_s: float, poly_order: int = 3) -> np.ndarray:
+    return np.round(derivative(unwrapped_headings, interval_s, poly_order=poly_order, order=2), DECIMALS)
 
 
 def _within(values: np.ndarray, low: float, high: float) -> np.ndarray:
@@ -111,14 +112,16 @@ def comfort_checks(
     lat = ay if lat_acceleration is None else lat_acceleration
     lon_lat_window = num_steps if lon_lat_window is None else lon_lat_window
     jerk_window = num_steps if jerk_window is None else jerk_window
-    headings = states[..., StateIndex.HEADING]
+    headings = phase_unwrap(states[..., StateIndex.HEADING])
+    # Signals filtered by one operator go through one stacked product (each row's result is its own, so
+    # this is what filtering them one by one gives).
+    lon_lat = smoothed_acceleration(np.stack([lon, lat]), lon_lat_window)
+    jerks = jerk(np.stack([np.hypot(ax, ay), lon]), interval_s, jerk_window)
     checks = [
-        _within(smoothed_acceleration(lon, lon_lat_window), *LON_ACCELERATION_BOUNDS),
-        _within(
-            smoothed_acceleration(lat, lon_lat_window), -MAX_ABS_LAT_ACCELERATION, MAX_ABS_LAT_ACCELERATION
-        ),
-        _within(jerk(np.hypot(ax, ay), interval_s, jerk_window), -MAX_ABS_JERK, MAX_ABS_JERK),
-        _within(jerk(lon, interval_s, jerk_window), -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK),
+        _within(lon_lat[0], *LON_ACCELERATION_BOUNDS),
+        _within(lon_lat[1], -MAX_ABS_LAT_ACCELERATION, MAX_ABS_LAT_ACCELERATION),
+        _within(jerks[0], -MAX_ABS_JERK, MAX_ABS_JERK),
+        _within(jerks[1], -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK),
         _within(yaw_acceleration(headings, interval_s), -MAX_ABS_YAW_ACCELERATION, MAX_ABS_YAW_ACCELERATION),
         _within(yaw_rate(headings, interval_s), -MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE),
     ]
