@@ -141,29 +141,14 @@ def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def first_box_contacts(
-    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, centres, radius, usable, object_start, group, max_objects,
-):  # fmt: skip
-    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
-    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
-    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
-    order and only steps where ``active[r, t]``.
-
-    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
-    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
-    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``. A pair is a contact when the
-    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
-    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
-    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
-    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
-    num_rows, num_steps = ego_centres.shape[:2]
+def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offsets):
+    """``(O, C, 4)`` the object side of `first_box_contacts`, which depends on the scene only (so a scene
+    scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
+    (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
+    frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
+    Objects as in `first_box_contacts`."""
     num_objects, num_frames = usable.shape
-    num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    # Per object and chunk of steps: the box of its usable centres in the frames the chunk's events read,
-    # grown by its radius, the ego's and a margin wider than the circle test's.
     extent = np.empty((num_objects, num_chunks, 4))
     extent[..., :2], extent[..., 2:] = np.inf, -np.inf
     for o in range(num_objects):
@@ -177,6 +162,31 @@ def first_box_contacts(
                     extent[o, c, 1] = min(extent[o, c, 1], centres[o, f, 1] - reach)
                     extent[o, c, 2] = max(extent[o, c, 2], centres[o, f, 0] + reach)
                     extent[o, c, 3] = max(extent[o, c, 3], centres[o, f, 1] + reach)
+    return extent
+
+
+@njit(cache=True)
+def first_box_contacts(
+    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+    corners, centres, radius, usable, object_start, group, max_objects, extent,
+):  # fmt: skip
+    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
+    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
+    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
+    order and only steps where ``active[r, t]``.
+
+    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
+    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
+    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
+    `contact_extents` for these T steps, frame offsets and ego radius. A pair is a contact when the
+    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
+    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
+    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
+    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    num_rows, num_steps = ego_centres.shape[:2]
+    num_offsets = len(offsets_s)
+    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     out = np.full((num_rows, max_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres

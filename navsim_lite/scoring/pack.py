@@ -7,13 +7,13 @@ scenes' map parts (`ScenePack.build`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import box_corners, polygon_centroid
+from navsim_lite.geometry.boxes import box_corners, contact_extents, polygon_centroid
 from navsim_lite.geometry.polygons import PackedPolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -53,11 +53,23 @@ class ScenePack:
     is_intersection: np.ndarray
     centerlines: PackedPolylines
     num_frames: int
+    _contact_extents: dict = field(default_factory=dict, repr=False)  # see `contact_extents`
 
     @cached_property
     def max_objects(self) -> int:
         """The most objects of one scene (at least 1): the width of per-row object results."""
         return max(int(np.diff(self.object_start).max()), 1)
+
+    def contact_extents(self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray) -> np.ndarray:
+        """`boxes.contact_extents` of the objects, kept per (ego radius, steps, frame offsets): NC and TTC
+        of a scene scored again reuse them."""
+        key = (ego_radius, num_steps, tuple(frame_offsets.tolist()))
+        cached = self._contact_extents.get(key)
+        if cached is None:
+            cached = self._contact_extents[key] = contact_extents(
+                self.centres, self.radius, self.usable, ego_radius, num_steps, frame_offsets
+            )
+        return cached
 
     def object_index(self, scene: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """The flat object index of object ``obj`` (its place in its scene) of scene ``scene``."""

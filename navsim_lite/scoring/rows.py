@@ -143,6 +143,11 @@ class ProposalRows:
         ``t + frame_offsets[d]`` of its scene, over the steps where ``active (R, T)``
         (`boxes.first_box_contacts`). Defaults: the boxes as they are, at their own frame, every step."""
         pack, steps = self.pack, slice(0, num_steps)
+        frame_offsets = (
+            np.zeros(1, dtype=np.int64)
+            if frame_offsets is None
+            else np.asarray(frame_offsets, dtype=np.int64)
+        )
         if velocity is None:
             velocity = np.zeros((self.num_rows, num_steps, 2))
         if active is None:
@@ -151,10 +156,9 @@ class ProposalRows:
             np.ascontiguousarray(self.ego_boxes[:, steps]), np.ascontiguousarray(self.centres[:, steps]),
             np.ascontiguousarray(velocity, dtype=np.float64),
             np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64),
-            np.zeros(1, dtype=np.int64) if frame_offsets is None else np.asarray(frame_offsets, dtype=np.int64),
-            np.ascontiguousarray(active), self.ego_radius,
+            frame_offsets, np.ascontiguousarray(active), self.ego_radius,
             pack.corners, pack.centres, pack.radius, pack.usable, pack.object_start, self.row_scene,
-            pack.max_objects,
+            pack.max_objects, pack.contact_extents(self.ego_radius, num_steps, frame_offsets),
         )  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ dense contact tensor."""
 import numpy as np
 import pytest
 
-from navsim_lite.geometry.boxes import box_corners, first_box_contacts, rectangles_overlap
+from navsim_lite.geometry.boxes import box_corners, contact_extents, first_box_contacts, rectangles_overlap
 from navsim_lite.geometry.polygons import (
     _INSIDE,
     _OUTSIDE,
@@ -154,9 +154,11 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     counts = np.array([objects, objects - 1])
     flat = [np.concatenate([np.swapaxes(a[g], 0, 1)[: counts[g]] for g in range(groups)])
             for a in (corners, centres, radius, usable)]  # fmt: skip
+    flat = [np.ascontiguousarray(a) for a in flat]
     object_start = np.concatenate([[0], np.cumsum(counts)])
+    extent = contact_extents(flat[1], flat[2], flat[3], ego_radius, steps, frame_offsets)
     found = first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-                               *[np.ascontiguousarray(a) for a in flat], object_start, group, objects)  # fmt: skip
+                               *flat, object_start, group, objects, extent)  # fmt: skip
     usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)
