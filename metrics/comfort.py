@@ -88,8 +88,17 @@ def yaw_acceleration(unwrapped_headings: np.ndarray, interval_s: float, poly_ord
     return np.round(derivative(unwrapped_headings, interval_s, poly_order=poly_order, order=2), DECIMALS)
 
 
-def _within(values: np.ndarray, low: float, high: float) -> np.ndarray:
-    return np.all((values > low) & (values < high), axis=-1)
+# The strict (low, high) bounds of the six signals, in the order of `COMFORT_CHECKS`.
+_LOW, _HIGH = np.array(
+    [
+        LON_ACCELERATION_BOUNDS,
+        (-MAX_ABS_LAT_ACCELERATION, MAX_ABS_LAT_ACCELERATION),
+        (-MAX_ABS_JERK, MAX_ABS_JERK),
+        (-MAX_ABS_LON_JERK, MAX_ABS_LON_JERK),
+        (-MAX_ABS_YAW_ACCELERATION, MAX_ABS_YAW_ACCELERATION),
+        (-MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE),
+    ]
+).T
 
 
 def comfort_checks(
@@ -117,15 +126,12 @@ def comfort_checks(
     # this is what filtering them one by one gives).
     lon_lat = smoothed_acceleration(np.stack([lon, lat]), lon_lat_window)
     jerks = jerk(np.stack([np.hypot(ax, ay), lon]), interval_s, jerk_window)
-    checks = [
-        _within(lon_lat[0], *LON_ACCELERATION_BOUNDS),
-        _within(lon_lat[1], -MAX_ABS_LAT_ACCELERATION, MAX_ABS_LAT_ACCELERATION),
-        _within(jerks[0], -MAX_ABS_JERK, MAX_ABS_JERK),
-        _within(jerks[1], -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK),
-        _within(yaw_acceleration(headings, interval_s), -MAX_ABS_YAW_ACCELERATION, MAX_ABS_YAW_ACCELERATION),
-        _within(yaw_rate(headings, interval_s), -MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE),
-    ]
-    return np.stack(checks, axis=-1)
+    signals = np.stack(
+        [*lon_lat, *jerks, yaw_acceleration(headings, interval_s), yaw_rate(headings, interval_s)]
+    )  # (6, P, T)
+    per_signal = (-1,) + (1,) * (signals.ndim - 1)
+    within = np.all((signals > _LOW.reshape(per_signal)) & (signals < _HIGH.reshape(per_signal)), axis=-1)
+    return np.ascontiguousarray(np.moveaxis(within, 0, -1))
 
 
 def comfort(checks: np.ndarray) -> np.ndarray:
