@@ -31,13 +31,14 @@ def box_corners(
     sin = np.sin(headings) if sin is None else sin
     lateral = headings + _HALF_PI
     centers = np.asarray(centers, dtype=np.float64)
-    parts = np.broadcast_arrays(
-        centers[..., 0], centers[..., 1], cos, sin, np.cos(lateral), np.sin(lateral),
-        np.asarray(half_length, dtype=np.float64), np.asarray(half_width, dtype=np.float64),
-    )  # fmt: skip
-    corners = np.empty((*parts[0].shape, 4, 2), dtype=np.float64)
-    _corners_from_trig(*[np.ascontiguousarray(part, dtype=np.float64).reshape(-1) for part in parts],
-                       corners.reshape(-1, 4, 2))  # fmt: skip
+    parts = [centers[..., 0], centers[..., 1], cos, sin, np.cos(lateral), np.sin(lateral),
+             np.asarray(half_length, dtype=np.float64), np.asarray(half_width, dtype=np.float64)]  # fmt: skip
+    shape = np.broadcast_shapes(*(part.shape for part in parts))
+    corners = np.empty((*shape, 4, 2), dtype=np.float64)
+    # flat views where the layout allows (a column of a C-ordered box array is one stride apart): the
+    # kernel reads strided inputs, so nothing is gathered into a contiguous copy first
+    flat = [(part if part.shape == shape else np.broadcast_to(part, shape)).reshape(-1) for part in parts]
+    _corners_from_trig(*flat, corners.reshape(-1, 4, 2))
     return corners
 
 

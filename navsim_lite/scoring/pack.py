@@ -106,7 +106,9 @@ class ScenePack:
     def _objects(scenes: list[ScoringScene]) -> dict:
         """The object arrays of ``scenes``, concatenated object-major."""
         observations = [scene.observations for scene in scenes]
-        boxes = np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations])  # (O, F, 6)
+        # (O, F, 6) in C order (concatenating the transposes would keep them frame-major), so that each
+        # column is a flat strided view for `box_corners`
+        boxes = np.ascontiguousarray(np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations]))
         types = np.concatenate([obs.types for obs in observations])
         red_light = np.array(
             [RED_LIGHT_TOKEN in token for obs in observations for token in obs.tokens], dtype=bool
