@@ -31,13 +31,14 @@ def box_corners(
     sin = np.sin(headings) if sin is None else sin
     lateral = headings + _HALF_PI
     centers = np.asarray(centers, dtype=np.float64)
-    parts = np.broadcast_arrays(
-        centers[..., 0], centers[..., 1], cos, sin, np.cos(lateral), np.sin(lateral),
-        np.asarray(half_length, dtype=np.float64), np.asarray(half_width, dtype=np.float64),
-    )  # fmt: skip
-    corners = np.empty((*parts[0].shape, 4, 2), dtype=np.float64)
-    _corners_from_trig(*[np.ascontiguousarray(part, dtype=np.float64).reshape(-1) for part in parts],
-                       corners.reshape(-1, 4, 2))  # fmt: skip
+    parts = [centers[..., 0], centers[..., 1], cos, sin, np.cos(lateral), np.sin(lateral),
+             np.asarray(half_length, dtype=np.float64), np.asarray(half_width, dtype=np.float64)]  # fmt: skip
+    shape = np.broadcast_shapes(*(part.shape for part in parts))
+    corners = np.empty((*shape, 4, 2), dtype=np.float64)
+    # flat views where the layout allows (a column of a C-ordered box array is one stride apart): the
+    # kernel reads strided inputs, so nothing is gathered into a contiguous copy first
+    flat = [(part if part.shape == shape else np.broadcast_to(part, shape)).reshape(-1) for part in parts]
+    _corners_from_trig(*flat, corners.reshape(-1, 4, 2))
     return corners
 
 
@@ -141,29 +142,14 @@ def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def first_box_contacts(
-    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, centres, radius, usable, object_start, group, max_objects,
-):  # fmt: skip
-    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
-    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
-    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
-    order and only steps where ``active[r, t]``.
-
-    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
-    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
-    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``. A pair is a contact when the
-    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
-    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
-    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
-    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
-    num_rows, num_steps = ego_centres.shape[:2]
+def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offsets):
+    """``(O, C, 4)`` the object side of `first_box_contacts`, which depends on the scene only (so a scene
+    scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
+    (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
+    frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
+    Objects as in `first_box_contacts`."""
     num_objects, num_frames = usable.shape
-    num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    # Per object and chunk of steps: the box of its usable centres in the frames the chunk's events read,
-    # grown by its radius, the ego's and a margin wider than the circle test's.
     extent = np.empty((num_objects, num_chunks, 4))
     extent[..., :2], extent[..., 2:] = np.inf, -np.inf
     for o in range(num_objects):
@@ -177,6 +163,31 @@ def first_box_contacts(
                     extent[o, c, 1] = min(extent[o, c, 1], centres[o, f, 1] - reach)
                     extent[o, c, 2] = max(extent[o, c, 2], centres[o, f, 0] + reach)
                     extent[o, c, 3] = max(extent[o, c, 3], centres[o, f, 1] + reach)
+    return extent
+
+
+@njit(cache=True)
+def first_box_contacts(
+    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+    corners, centres, radius, usable, object_start, group, max_objects, extent,
+):  # fmt: skip
+    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
+    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
+    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
+    order and only steps where ``active[r, t]``.
+
+    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
+    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
+    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
+    `contact_extents` for these T steps, frame offsets and ego radius. A pair is a contact when the
+    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
+    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
+    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
+    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    num_rows, num_steps = ego_centres.shape[:2]
+    num_offsets = len(offsets_s)
+    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     out = np.full((num_rows, max_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
@@ -434,50 +445,57 @@ def _separation_bound(ego, ex: float, ey: float, box, cx: float, cy: float) -> f
 
 
 _BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is surely no closer
+_REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradii of the reach test
 
 
 @njit(cache=True)
-def nearest_boxes(ego_corners, ego_centres, corners, centres, usable, object_start, group):
+def nearest_boxes(
+    ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group
+):
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
-    4, 2)`` with centres ``(R, T, 2)`` at step t against the usable objects of frame t of scene
-    ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`: ``corners (O, F, 4, 2)``,
-    ``centres (O, F, 2)``, ``usable (O, F)``, scene g's are ``object_start[g]:object_start[g + 1]``).
-    Returns the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (the index
-    in the scene; -1 there); of equal distances, the earliest step and then the lowest object.
+    4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
+    of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
+    ``corners (O, F, 4, 2)``, ``centres (O, F, 2)``, circumradii ``radius (O, F)``, ``usable (O, F)``, scene
+    g's are ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
+    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
+    earliest step and then the lowest object.
 
-    Per row, the pair with the smallest lower bound (`_separation_bound`, exact for boxes side by side
-    along the line of their centres) is measured first; the others only where their bound is below the
-    best distance so far, so a row costs about one bound per pair and a few exact distances."""
+    Per row, the pair with the closest centres is measured first; every other pair only where its centres
+    are within the best distance so far plus both circumradii (a multiply-add per pair) and its
+    `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
+    distance, so a row costs about one squared centre distance per pair and a few exact distances."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
     nearest = np.full(num_rows, -1, dtype=np.int64)
-    bounds = np.empty((num_steps, max(np.max(object_start[1:] - object_start[:-1]), 0)))
     for r in range(num_rows):
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
-        lowest, first_t, first_n = np.inf, -1, -1
+        closest, first_t, first_n = np.inf, -1, -1
         for t in range(num_steps):
             ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
             for n in range(num_objects):
-                bound = np.inf
                 if usable[base + n, t]:
-                    bound = _separation_bound(
-                        ego_corners[r, t], ex, ey, corners[base + n, t], centres[base + n, t, 0],
-                        centres[base + n, t, 1],
-                    )  # fmt: skip
-                    if bound < lowest:
-                        lowest, first_t, first_n = bound, t, n
-                bounds[t, n] = bound
+                    dx, dy = centres[base + n, t, 0] - ex, centres[base + n, t, 1] - ey
+                    if dx * dx + dy * dy < closest:
+                        closest, first_t, first_n = dx * dx + dy * dy, t, n
         if first_t < 0:
             continue
         best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
         for t in range(num_steps):
+            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
             for n in range(num_objects):
-                if bounds[t, n] >= best + _BOUND_SLACK or (t == first_t and n == first_n):
+                if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue
-                d = rectangle_distance(ego_corners[r, t], corners[base + n, t])
+                cx, cy = centres[base + n, t, 0], centres[base + n, t, 1]
+                reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
+                if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
+                    continue
+                box = corners[base + n, t]
+                if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
+                    continue
+                d = rectangle_distance(ego_corners[r, t], box)
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
         distance[r], step[r], nearest[r] = best, best_t, best_n
