@@ -98,14 +98,18 @@ def _encode_bundle(bundle: ArrayBundle, key: str, arrays: dict) -> dict:
     return {"kind": "bundle", "index": index}
 
 
-def _decode_bundle(spec: dict, key: str, arrays) -> ArrayBundle:
+def _decode_bundle(spec: dict, key: str, arrays, path: str) -> ArrayBundle:
     blob = arrays[f"{key}.bytes"]
     out = {}
     for name, dtype, stored, shape, offset in spec["index"]:
-        stored = np.dtype(stored)
-        size = int(np.prod(shape, dtype=np.int64)) * stored.itemsize
-        flat = blob[offset : offset + size].view(stored)
-        out[name] = flat.astype(dtype, copy=False).reshape(shape)
+        try:
+            stored = np.dtype(stored)
+            size = int(np.prod(shape, dtype=np.int64)) * stored.itemsize
+            if stored.kind not in "biuf" or offset < 0 or offset + size > len(blob):
+                raise ValueError(f"{size} bytes of {stored} at offset {offset} in {len(blob)}")
+            out[name] = blob[offset : offset + size].view(stored).astype(dtype, copy=False).reshape(shape)
+        except (TypeError, ValueError) as error:  # a damaged index: say where, as for any unreadable file
+            raise CacheFileError(f"{path}: array {key}.{name} cannot be read ({error})") from None
     return ArrayBundle(out)
 
 
@@ -167,7 +171,7 @@ def _decode(spec: dict, key: str, arrays, path: str) -> Any:
     if kind == "polygons":
         return _unflatten_polygons(key, arrays)
     if kind == "bundle":
-        return _decode_bundle(spec, key, arrays)
+        return _decode_bundle(spec, key, arrays, path)
     if kind == "tuple":
         return tuple(spec["value"])
     if kind == "list":

@@ -1,3 +1,4 @@
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,25 @@ def test_an_array_bundle_round_trips_bit_for_bit_with_its_dtypes(tmp_path):
     for name, value in arrays.items():
         assert loaded[name].dtype == value.dtype and loaded[name].shape == value.shape, name
         assert loaded[name].tobytes() == value.tobytes(), name
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [("offset", 10**6), ("shape", [10**6]), ("stored", "object"), ("stored", "no-such-type")],
+    ids=lambda damage: damage[0] if isinstance(damage, tuple) else str(damage),
+)
+def test_a_damaged_bundle_index_is_a_cache_file_error_naming_the_array(tmp_path, damage):
+    path = tmp_path / "b.npz"
+    save_record(path, {"bundle": ArrayBundle({"values": np.arange(4.0)})}, {})
+    with np.load(path) as archive:
+        arrays = dict(archive)
+    header = json.loads(str(arrays["__meta__"]))
+    field = {"stored": 2, "shape": 3, "offset": 4}[damage[0]]
+    header["layout"]["bundle"]["index"][0][field] = damage[1]
+    arrays["__meta__"] = np.array(json.dumps(header))
+    np.savez(path, **arrays)
+    with pytest.raises(CacheFileError, match=r"b\.npz: array bundle\.values cannot be read"):
+        load_record(path)
 
 
 def test_loaded_polygons_are_flat_until_asked_for_and_store_again_unchanged(tmp_path):
