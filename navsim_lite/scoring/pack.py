@@ -24,6 +24,10 @@ from navsim_lite.scoring.scoring_scene import ScoringScene
 RED_LIGHT_TOKEN = "red_light"  # NAVSIM skips any observation whose token contains this
 
 
+# The polygon layer masks, in the order `PackedPolygons.area_flags` and its grid read them.
+MAP_MASKS = ("is_lane", "is_drivable", "is_on_route", "is_intersection")
+
+
 @dataclass(eq=False)
 class ScenePack:
     """One or more scenes packed for one vectorised pass over the proposals of all of them (S scenes, F
@@ -71,6 +75,11 @@ class ScenePack:
             )
         return cached
 
+    @cached_property
+    def layer_masks(self) -> np.ndarray:
+        """``(4, S, K)`` the `MAP_MASKS` stacked, as `PackedPolygons.area_flags` takes them."""
+        return np.stack([getattr(self, name) for name in MAP_MASKS])
+
     def object_index(self, scene: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """The flat object index of object ``obj`` (its place in its scene) of scene ``scene``."""
         return self.object_start[scene] + obj
@@ -93,8 +102,7 @@ class ScenePack:
         if len(scenes) == 1:
             return cls(**cls._objects(scenes), **cls._map(scenes[0]))
         maps = [cls._map(scene) for scene in scenes]
-        polygon_masks = {name: pad_concatenate([m[name] for m in maps], False)
-                         for name in ("is_lane", "is_drivable", "is_on_route", "is_intersection")}  # fmt: skip
+        polygon_masks = {name: pad_concatenate([m[name] for m in maps], False) for name in MAP_MASKS}
         return cls(
             **cls._objects(scenes),
             polygons=PackedPolygons.concatenate([m["polygons"] for m in maps]),
@@ -164,17 +172,14 @@ class ScenePack:
         }
 
 
-_MAP_MASKS = ("is_lane", "is_drivable", "is_on_route", "is_intersection")
-
-
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:
     """The map part of the scene's pack (its polygons' bands, bounds and the grid that `area_flags` reads,
     the layer masks, the centreline chunks) as named arrays: what a metric-cache entry stores so that
     scoring the scene the first time does not rebuild them. The object arrays are not stored: computed
     from the boxes in about a millisecond, they would triple an entry's size and cost more to load."""
     parts = ScenePack._map(scene)
-    parts["polygons"].grid(np.stack([parts[name] for name in _MAP_MASKS]))
-    out = {name: parts[name] for name in _MAP_MASKS}
+    parts["polygons"].grid(np.stack([parts[name] for name in MAP_MASKS]))
+    out = {name: parts[name] for name in MAP_MASKS}
     out.update({f"polygons.{name}": value for name, value in parts["polygons"].arrays().items()})
     out.update({f"centerlines.{name}": value for name, value in parts["centerlines"].arrays().items()})
     return out
@@ -189,7 +194,7 @@ def attach_structures(scene: ScoringScene, arrays: dict[str, np.ndarray]) -> Non
             parts[part][rest] = value
     rings = FlatPolygons.of(scene.map.polygons)  # a loaded entry's: its flat arrays, nothing built
     scene._scoring_map = {
-        **{name: arrays[name] for name in _MAP_MASKS},
+        **{name: arrays[name] for name in MAP_MASKS},
         "polygons": PackedPolygons.from_arrays(parts["polygons"], rings.vertices, rings.ring_sizes),
         "centerlines": PackedPolylines.from_arrays(parts["centerlines"]),
     }

@@ -120,14 +120,4 @@ class ScoreResult:
     def split(self, bounds) -> list[ScoreResult]:
         """The consecutive proposals ``bounds[i]:bounds[i + 1]`` as results of their own (views of this
         result's arrays: splitting a batch copies nothing)."""
-        per_row = self._per_row_fields()
-        fixed = {name: value for name, value in self.__dict__.items() if name not in per_row}
-        columns = [(name, self.__dict__[name]) for name in per_row]
-        others = self.other_metrics.items()
-        return [
-            ScoreResult(
-                **{**fixed, "other_metrics": {name: value[start:end] for name, value in others}},
-                **{name: value[start:end] for name, value in columns},
-            )
-            for start, end in zip(bounds[:-1], bounds[1:], strict=True)
-        ]
+        return [self.select(slice(start, end)) for start, end in zip(bounds[:-1], bounds[1:], strict=True)]

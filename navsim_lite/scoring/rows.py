@@ -109,8 +109,7 @@ class ProposalRows:
         """``(R, T, 5)``: the three ego-area flags (`metrics.ego_area`), centre in an intersection, rear
         axle in an intersection, straight from the compiled containment pass (`PackedPolygons.area_flags`)."""
         pack = self.pack
-        masks = np.stack([pack.is_lane, pack.is_drivable, pack.is_on_route, pack.is_intersection])
-        return pack.polygons.area_flags(self.coords, self.states[..., :2], self.row_scene, masks)
+        return pack.polygons.area_flags(self.coords, self.states[..., :2], self.row_scene, pack.layer_masks)
 
     @property
     def ego_areas(self) -> np.ndarray:
