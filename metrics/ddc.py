@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 
 from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
 from navsim_lite.metrics.ego_area import ONCOMING_TRAFFIC
@@ -30,21 +31,67 @@ def oncoming_progress_windows(
 ) -> np.ndarray:
     """``(P, T)`` centre distance travelled while in oncoming traffic, summed over the current and the 10
     previous steps. ``centres (P, T, 2)``; v2 passes ``in_intersection (P, T)`` to zero those steps."""
-    progress = np.zeros(centres.shape[:2], dtype=np.float64)
-    progress[:, 1:] = np.linalg.norm(centres[:, 1:] - centres[:, :-1], axis=-1)
     mask = ego_areas[..., ONCOMING_TRAFFIC]
     if in_intersection is not None:
         mask = mask & ~in_intersection
-    progress[~mask] = 0.0
-    horizon = int(HORIZON_S / interval_s)
-    windows = np.zeros_like(progress)
-    rows = np.flatnonzero(mask.any(axis=1))  # the others' windows sum zeros only
-    if len(rows):
-        moved = progress[rows]
-        windows[rows] = np.stack(
-            [moved[:, max(0, t - horizon) : t + 1].sum(axis=-1) for t in range(moved.shape[1])], axis=-1
-        )
+    return _windows(centres, mask, int(HORIZON_S / interval_s))
+
+
+@njit(cache=True)
+def _windows(centres: np.ndarray, mask: np.ndarray, horizon: int) -> np.ndarray:
+    """The window sums in one pass: a step's progress is ``np.linalg.norm`` of the centre displacement
+    (sqrt(dx*dx + dy*dy)), 0 at t = 0 and outside ``mask``; each window adds as ``np.sum`` does
+    (`_numpy_sum`). A row never in oncoming traffic sums zeros only and is skipped."""
+    num_rows, num_steps = mask.shape
+    windows = np.zeros((num_rows, num_steps))
+    progress = np.zeros(num_steps)
+    for r in range(num_rows):
+        if not mask[r].any():
+            continue
+        for t in range(1, num_steps):
+            dx = centres[r, t, 0] - centres[r, t - 1, 0]
+            dy = centres[r, t, 1] - centres[r, t - 1, 1]
+            progress[t] = np.sqrt(dx * dx + dy * dy) if mask[r, t] else 0.0
+        progress[0] = 0.0
+        for t in range(num_steps):
+            start = max(0, t - horizon)
+            windows[r, t] = _numpy_sum(progress[start : t + 1])
     return windows
+
+
+@njit(cache=True)
+def _numpy_sum(values: np.ndarray) -> float:
+    """``np.sum`` of a contiguous float64 vector, bit for bit: numpy's reduction starts from 0 and adds
+    the values by its pairwise scheme (`_pairwise_sum`)."""
+    return 0.0 + _pairwise_sum(values)
+
+
+@njit(cache=True)
+def _pairwise_sum(values: np.ndarray) -> float:
+    """numpy's ``pairwise_sum``: under 8 values one running sum; up to 128, eight running partial sums
+    combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the rest one by one; above that,
+    the two halves (the first a multiple of 8 long) summed apart and added."""
+    num = len(values)
+    if num < 8:
+        total = 0.0
+        for value in values:
+            total += value
+        return total
+    if num > 128:
+        half = num // 2
+        half -= half % 8
+        return _pairwise_sum(values[:half]) + _pairwise_sum(values[half:])
+    partial = values[:8].copy()
+    end = num - num % 8
+    for i in range(8, end, 8):
+        for j in range(8):
+            partial[j] += values[i + j]
+    total = ((partial[0] + partial[1]) + (partial[2] + partial[3])) + (
+        (partial[4] + partial[5]) + (partial[6] + partial[7])
+    )
+    for i in range(end, num):
+        total += values[i]
+    return total
 
 
 def driving_direction_compliance(windows: np.ndarray) -> np.ndarray:
