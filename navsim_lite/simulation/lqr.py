@@ -66,27 +66,48 @@ def _velocity_fit_operator(num_displacements: int, buggy: bool, pseudo_inverse: 
 
 
 def fit_reference_profiles(poses: np.ndarray, profile: SimulationProfile) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and curvature profiles ``(P, 40)`` fitted to reference poses ``(P, 41, 3)``."""
-    dt = DISCRETIZATION_TIME_S
-    differences = np.diff(poses, axis=1)
+    """Velocity and curvature profiles ``(P, 40)`` fitted to reference poses ``(P, 41, 3)``.
+
+    The trigonometry and the fit's matrix product stay numpy calls (their rounding is what parity was
+    established with); the arithmetic between them runs compiled, in the same IEEE operations."""
     headings = poses[:, :-1, 2]
-    num_displacements = differences.shape[1]
     # Displacement i projected on its start heading; the least-squares right-hand side Aᵀy = Cᵀ(this).
-    projected = np.cos(headings) * differences[..., 0] + np.sin(headings) * differences[..., 1]
-    operator = _velocity_fit_operator(num_displacements, profile.buggy_jerk_matrix, profile.pseudo_inverse)
+    projected, heading_steps = _project_displacements(poses, np.cos(headings), np.sin(headings))
+    operator = _velocity_fit_operator(projected.shape[1], profile.buggy_jerk_matrix, profile.pseudo_inverse)
     # One small product per row (a stacked matmul), never one big product whose blocking depends on the
     # batch size: a plan then scores bit-identically alone or among 8192 others.
     solution = (projected[:, None, :] @ operator.T)[:, 0, :]
-    initial_velocity, accelerations = solution[:, 0], solution[:, 1:]
-    velocity = _integrate(initial_velocity, accelerations, dt)
+    return _velocity_and_curvature(solution, normalize_angle(heading_steps))
 
-    heading_displacements = normalize_angle(differences[..., 2])
+
+@njit(cache=True)
+def _project_displacements(poses: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray):
+    """``(P, M)`` each displacement ``cos h * dx + sin h * dy`` on its start heading, and ``(P, M)`` the
+    heading differences (``np.diff`` of the heading column)."""
+    num, num_displacements = cos_h.shape
+    projected = np.empty((num, num_displacements))
+    heading_steps = np.empty((num, num_displacements))
+    for r in range(num):
+        for i in range(num_displacements):
+            dx = poses[r, i + 1, 0] - poses[r, i, 0]
+            dy = poses[r, i + 1, 1] - poses[r, i, 1]
+            projected[r, i] = cos_h[r, i] * dx + sin_h[r, i] * dy
+            heading_steps[r, i] = poses[r, i + 1, 2] - poses[r, i, 2]
+    return projected, heading_steps
+
+
+@njit(cache=True)
+def _velocity_and_curvature(solution: np.ndarray, heading_displacements: np.ndarray):
+    """The velocity profile (the fit's initial velocity and accelerations integrated) and the curvature
+    profile fitted to it (`_fit_curvature`), ``(P, M)`` each."""
+    dt = DISCRETIZATION_TIME_S
+    velocity = _integrate(solution[:, 0], solution[:, 1:], dt)
     initial_curvature, curvature_rates = _fit_curvature(heading_displacements, velocity)
-    curvature = _integrate(initial_curvature, curvature_rates, dt)
-    return velocity, curvature
+    return velocity, _integrate(initial_curvature, curvature_rates, dt)
 
 
-def _fit_curvature(heading_displacements: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@njit(cache=True)
+def _fit_curvature(heading_displacements: np.ndarray, velocity: np.ndarray):
     """Initial curvature and curvature rates ``(P,), (P, M-1)``: the regularised least squares
     min |y - A x|^2 + x^T Q x with A[i, 0] = v_i dt, A[i, j] = v_i dt^2 (1 <= j <= i), Q = diag(1e-10, 1e-2...).
 
@@ -95,14 +116,18 @@ def _fit_curvature(heading_displacements: np.ndarray, velocity: np.ndarray) -> t
     the Thomas algorithm. NAVSIM forms the dense 40x40 normal matrix and applies ``np.linalg.pinv``; its
     eigenvalues are >= 1e-10, so pinv's 1e-15 relative cutoff would only drop one if the largest exceeded
     1e5, which needs speeds above ~450 m/s: the two agree to rounding (parity cases: < 1e-11 m)."""
-    dt = DISCRETIZATION_TIME_S
-    coupling = CURVATURE_RATE_PENALTY / dt**4
-    diagonal = velocity**2 + 2.0 * coupling
-    diagonal[:, 0] = velocity[:, 0] ** 2 + INITIAL_CURVATURE_PENALTY / dt**2 + coupling
-    diagonal[:, -1] = velocity[:, -1] ** 2 + coupling
-    rhs = velocity * heading_displacements
-    u = _solve_tridiagonal(diagonal, rhs, coupling)
-    return u[:, 0] / dt, np.diff(u, axis=1) / dt**2
+    coupling = _CURVATURE_COUPLING
+    diagonal = velocity * velocity + 2.0 * coupling
+    diagonal[:, 0] = velocity[:, 0] * velocity[:, 0] + _INITIAL_CURVATURE_WEIGHT + coupling
+    diagonal[:, -1] = velocity[:, -1] * velocity[:, -1] + coupling
+    u = _solve_tridiagonal(diagonal, velocity * heading_displacements, coupling)
+    return u[:, 0] / DISCRETIZATION_TIME_S, (u[:, 1:] - u[:, :-1]) / _DT_SQUARED
+
+
+# The fit's constants as Python computes them (a compiled ``dt**4`` may round differently).
+_DT_SQUARED = DISCRETIZATION_TIME_S**2
+_CURVATURE_COUPLING = CURVATURE_RATE_PENALTY / DISCRETIZATION_TIME_S**4
+_INITIAL_CURVATURE_WEIGHT = INITIAL_CURVATURE_PENALTY / DISCRETIZATION_TIME_S**2
 
 
 @njit(cache=True)
@@ -125,12 +150,20 @@ def _solve_tridiagonal(diagonal: np.ndarray, rhs: np.ndarray, coupling: float) -
     return u
 
 
+@njit(cache=True)
 def _integrate(initial: np.ndarray, derivatives: np.ndarray, dt: float) -> np.ndarray:
-    """``initial + [0, cumsum(derivatives * dt)]`` per row (the leading 0 added too: -0.0 + 0.0 is 0.0)."""
-    out = np.empty((len(initial), derivatives.shape[-1] + 1))
-    out[:, 0] = initial + 0.0
-    np.cumsum(derivatives * dt, axis=-1, out=out[:, 1:])
-    out[:, 1:] += initial[:, None]
+    """``initial + [0, cumsum(derivatives * dt)]`` per row, as numpy adds it: the running sum of the
+    scaled derivatives (``np.cumsum`` adds in order), then the initial value; the leading entry is
+    ``initial + 0.0`` (-0.0 + 0.0 is 0.0)."""
+    num, num_derivatives = derivatives.shape
+    out = np.empty((num, num_derivatives + 1))
+    for r in range(num):
+        out[r, 0] = initial[r] + 0.0
+        running = 0.0
+        for i in range(num_derivatives):
+            scaled = derivatives[r, i] * dt
+            running = scaled if i == 0 else running + scaled
+            out[r, i + 1] = running + initial[r]
     return out
 
 

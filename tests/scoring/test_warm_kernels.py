@@ -4,7 +4,10 @@ random inputs (the scores' parity with NAVSIM rests on the numpy forms' rounding
 import numpy as np
 import pytest
 
+from navsim_lite.geometry.se2 import normalize_angle
 from navsim_lite.metrics import ddc
+from navsim_lite.simulation import lqr
+from navsim_lite.simulation.profiles import PROFILES
 
 
 def _numpy_windows(centres, mask, horizon):
@@ -42,3 +45,49 @@ def test_pairwise_sum_is_numpys_on_every_length():
     for num in [*range(1, 140), 255, 256, 257, 1031]:
         values = rng.random(num) * 10 ** rng.uniform(-3, 3, num)
         assert ddc._numpy_sum(values) == values.sum(), num
+
+
+def _numpy_profiles(poses, profile):
+    """The reference profile fit as numpy writes it (velocity: the least-squares solution integrated with
+    ``np.cumsum``; curvature: the tridiagonal fit's right-hand side and differences with numpy)."""
+    dt = lqr.DISCRETIZATION_TIME_S
+    differences = np.diff(poses, axis=1)
+    headings = poses[:, :-1, 2]
+    projected = np.cos(headings) * differences[..., 0] + np.sin(headings) * differences[..., 1]
+    operator = lqr._velocity_fit_operator(
+        differences.shape[1], profile.buggy_jerk_matrix, profile.pseudo_inverse
+    )
+    solution = (projected[:, None, :] @ operator.T)[:, 0, :]
+
+    def integrate(initial, derivatives):
+        out = np.empty((len(initial), derivatives.shape[-1] + 1))
+        out[:, 0] = initial + 0.0
+        np.cumsum(derivatives * dt, axis=-1, out=out[:, 1:])
+        out[:, 1:] += initial[:, None]
+        return out
+
+    velocity = integrate(solution[:, 0], solution[:, 1:])
+    coupling = lqr.CURVATURE_RATE_PENALTY / dt**4
+    diagonal = velocity**2 + 2.0 * coupling
+    diagonal[:, 0] = velocity[:, 0] ** 2 + lqr.INITIAL_CURVATURE_PENALTY / dt**2 + coupling
+    diagonal[:, -1] = velocity[:, -1] ** 2 + coupling
+    rhs = velocity * normalize_angle(differences[..., 2])
+    u = lqr._solve_tridiagonal(diagonal, rhs, coupling)
+    return velocity, integrate(u[:, 0] / dt, np.diff(u, axis=1) / dt**2)
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_reference_profile_fit_equals_the_numpy_form(name):
+    rng = np.random.default_rng(7)
+    num = 200
+    speed = rng.uniform(0.0, 25.0, (num, 1))
+    heading = rng.uniform(-np.pi, np.pi, (num, 1)) + np.cumsum(rng.normal(0, 0.05, (num, 41)), axis=1)
+    steps = speed[..., None] * 0.1 * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    poses = np.concatenate(
+        [np.array([664_210.123, 3_997_345.678]) + np.cumsum(steps, axis=1), heading[..., None]], axis=-1
+    )
+    poses[::5] = poses[::5, :1]  # standing still
+    velocity, curvature = lqr.fit_reference_profiles(poses, PROFILES[name])
+    expected_velocity, expected_curvature = _numpy_profiles(poses, PROFILES[name])
+    assert velocity.tobytes() == expected_velocity.tobytes()
+    assert curvature.tobytes() == expected_curvature.tobytes()
