@@ -14,7 +14,7 @@ from numba import njit
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.se2 import wrap_angle_scalar
-from navsim_lite.simulation.profiles import SimulationProfile, get_profile
+from navsim_lite.simulation.profiles import get_profile
 
 NUM_REFERENCE_POSES = 41
 REFERENCE_INTERVAL_S = 0.1
@@ -44,24 +44,25 @@ def validate_plans(plans, name: str = "plan") -> tuple[np.ndarray, np.ndarray, l
     return array, valid, reasons
 
 
-def _interpolate(node_us: np.ndarray, values: np.ndarray, sample_us: np.ndarray) -> np.ndarray:
-    """scipy ``interp1d(kind='linear')`` arithmetic, ``slope * (t - t_lo) + y_lo``, per row: node times
-    ``(P, M)`` (or ``(M,)``), values ``(P, M, 3)``, sample times ``(P, S)`` (or ``(S,)``). The heading
-    column is unwrapped (``np.unwrap``'s arithmetic) before and wrapped after."""
-    num = len(values)
-    node = np.ascontiguousarray(
-        np.broadcast_to(np.asarray(node_us, dtype=np.float64), (num, values.shape[1]))
-    )
-    sample = np.broadcast_to(np.asarray(sample_us, dtype=np.float64), (num, np.shape(sample_us)[-1]))
-    return _interpolate_rows(node, np.ascontiguousarray(values), np.ascontiguousarray(sample))
+# NAVSIM's sample offsets in float seconds (an ``np.arange``), and the exact step of the corrected profile
+_SAMPLE_OFFSETS_S = np.arange(0.0, REFERENCE_HORIZON_S + REFERENCE_INTERVAL_S, REFERENCE_INTERVAL_S)
+_SAMPLE_STEP_US = int(round(REFERENCE_INTERVAL_S * 1e6))
 
 
 @njit(cache=True)
-def _interpolate_rows(node: np.ndarray, values: np.ndarray, sample: np.ndarray) -> np.ndarray:
+def _resample(node_us: np.ndarray, values: np.ndarray, stamps: np.ndarray, truncation: bool) -> np.ndarray:
+    """``(P, 41, 3)`` poses at the sample times of each row's timestamp ``stamps (P,)`` (`_sample_time_us`),
+    clipped to the row's node times ``node_us (P, M)`` (integer microseconds) and interpolated linearly in
+    the node values ``(P, M, 3)``: scipy ``interp1d(kind='linear')`` arithmetic, ``slope * (t - t_lo) +
+    y_lo``, on the times as float64. The heading column is unwrapped (``np.unwrap``'s arithmetic) before
+    and wrapped after."""
     num, num_nodes, _ = values.shape
-    out = np.empty((num, sample.shape[1], 3))
+    out = np.empty((num, NUM_REFERENCE_POSES, 3))
     unwrapped = np.empty((num_nodes, 3))
+    node = np.empty(num_nodes)
     for r in range(num):
+        for j in range(num_nodes):
+            node[j] = float(node_us[r, j])
         unwrapped[:] = values[r]
         correction = 0.0
         for j in range(1, num_nodes):
@@ -72,57 +73,81 @@ def _interpolate_rows(node: np.ndarray, values: np.ndarray, sample: np.ndarray) 
             step = 0.0 if abs(jump) < np.pi else wrapped - jump
             correction = step if j == 1 else correction + step
             unwrapped[j, 2] = values[r, j, 2] + correction
-        for t in range(sample.shape[1]):
+        for t in range(NUM_REFERENCE_POSES):
+            clipped = min(max(_sample_time_us(stamps[r], t, truncation), node_us[r, 0]), node_us[r, -1])
+            sample = float(clipped)
             # searchsorted(side="left"): the number of nodes strictly before the sample time
             before = 0
             for j in range(num_nodes):
-                before += node[r, j] < sample[r, t]
+                before += node[j] < sample
             hi = min(max(before, 1), num_nodes - 1)
             lo = hi - 1
             for c in range(3):
-                slope = (unwrapped[hi, c] - unwrapped[lo, c]) / (node[r, hi] - node[r, lo])
-                out[r, t, c] = slope * (sample[r, t] - node[r, lo]) + unwrapped[lo, c]
+                slope = (unwrapped[hi, c] - unwrapped[lo, c]) / (node[hi] - node[lo])
+                out[r, t, c] = slope * (sample - node[lo]) + unwrapped[lo, c]
             out[r, t, 2] = wrap_angle_scalar(out[r, t, 2])
     return out
 
 
-def _sample_times_us(timestamp_us, profile: SimulationProfile) -> np.ndarray:
-    """``(..., 41)`` sample times for timestamps ``(...)``: t0 + {0, 0.1, ..., 4.0} s."""
-    timestamp_us = np.asarray(timestamp_us, dtype=np.int64)
-    if profile.microsecond_truncation:
-        times_s = np.arange(0.0, REFERENCE_HORIZON_S + REFERENCE_INTERVAL_S, REFERENCE_INTERVAL_S)
-        times_s = times_s + (timestamp_us * 1e-6)[..., None]
-        return (times_s * 1e6).astype(np.int64)  # int() truncation, elementwise
-    steps = np.arange(NUM_REFERENCE_POSES, dtype=np.int64) * int(round(REFERENCE_INTERVAL_S * 1e6))
-    return timestamp_us[..., None] + steps
+@njit(cache=True)
+def _sample_time_us(timestamp_us: int, k: int, truncation: bool) -> int:
+    """Sample ``k`` of t0 + {0, 0.1, ..., 4.0} s; with truncation as NAVSIM converts it: the float offset
+    plus t0 in seconds, times 1e6, truncated (int())."""
+    if truncation:
+        return int((_SAMPLE_OFFSETS_S[k] + timestamp_us * 1e-6) * 1e6)
+    return timestamp_us + k * _SAMPLE_STEP_US
 
 
-def _plan_node_times_us(timestamp_us, num_poses: int, interval_s: float, profile) -> np.ndarray:
-    """``(..., N + 1)`` node times: t0, then NAVSIM's ``_get_fixed_timesteps`` (an ``np.arange`` from t0 in
-    float seconds, filled as start + i * ((start + step) - start), plus one step) converted with int()."""
-    timestamp_us = np.asarray(timestamp_us, dtype=np.int64)
-    if profile.microsecond_truncation:
-        start_s = (timestamp_us * 1e-6)[..., None]
+@njit(cache=True)
+def _plan_node_times_us(
+    stamps: np.ndarray, num_poses: int, interval_s: float, step_us: int, truncation: bool
+):
+    """``(P, N + 1)`` node times of plans at ``stamps (P,)``: t0, then NAVSIM's ``_get_fixed_timesteps`` (an
+    ``np.arange`` from t0 in float seconds, filled as start + i * ((start + step) - start), plus one step)
+    converted with int(); without truncation t0 + k * ``step_us``."""
+    node = np.empty((len(stamps), num_poses + 1), dtype=np.int64)
+    for r in range(len(stamps)):
+        node[r, 0] = stamps[r]
+        start_s = stamps[r] * 1e-6
         delta = (start_s + interval_s) - start_s
-        steps = (start_s + np.arange(num_poses) * delta) + interval_s
-        node = (steps * 1e6).astype(np.int64)
-    else:
-        node = timestamp_us[..., None] + np.arange(1, num_poses + 1) * int(round(interval_s * 1e6))
-    return np.concatenate([timestamp_us[..., None], node], axis=-1)
+        for i in range(num_poses):
+            if truncation:
+                node[r, i + 1] = int(((start_s + i * delta) + interval_s) * 1e6)
+            else:
+                node[r, i + 1] = stamps[r] + (i + 1) * step_us
+    return node
 
 
-def _absolute_poses(origin: np.ndarray, local: np.ndarray) -> np.ndarray:
-    """nuPlan's ``relative_to_absolute_poses`` (SE(2) matrix composition, heading from atan2) of local poses
-    ``(P, N, 3)`` in the frames of ``origin (3,)`` or one origin per row ``(P, 3)``."""
-    origin = np.broadcast_to(np.asarray(origin, dtype=np.float64), (len(local), 3))
-    x0, y0, h0 = (origin[:, i, None] for i in range(3))
-    c0, s0 = np.cos(h0), np.sin(h0)
-    cos_l, sin_l = np.cos(local[..., 2]), np.sin(local[..., 2])
-    out = np.empty_like(local)
-    out[..., 0] = c0 * local[..., 0] + -s0 * local[..., 1] + x0
-    out[..., 1] = s0 * local[..., 0] + c0 * local[..., 1] + y0
-    out[..., 2] = np.arctan2(s0 * cos_l + c0 * sin_l, c0 * cos_l + -s0 * sin_l)
+def _absolute_nodes(origin: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """The interpolation nodes ``(P, N + 1, 3)`` of local poses ``(P, N, 3)`` in the frames of one origin per
+    row ``(P, 3)``: the origin, then nuPlan's ``relative_to_absolute_poses`` of the poses (SE(2) matrix
+    composition, heading from atan2; the trigonometry in numpy, the arithmetic compiled)."""
+    h0 = origin[:, 2, None]
+    out, sine, cosine = _compose(
+        origin, np.cos(h0), np.sin(h0), local, np.cos(local[..., 2]), np.sin(local[..., 2])
+    )
+    out[:, 1:, 2] = np.arctan2(sine, cosine)
     return out
+
+
+@njit(cache=True)
+def _compose(origin, c0, s0, local, cos_l, sin_l):
+    """`_absolute_nodes` without its arctan2: the nodes (headings of the poses left unset) and the arctan2
+    arguments ``(P, N)``, in the operations of the matrix product."""
+    num, num_poses, _ = local.shape
+    out = np.empty((num, num_poses + 1, 3))
+    sine = np.empty((num, num_poses))
+    cosine = np.empty((num, num_poses))
+    for r in range(num):
+        x0, y0 = origin[r, 0], origin[r, 1]
+        c, s = c0[r, 0], s0[r, 0]
+        out[r, 0] = origin[r]
+        for i in range(num_poses):
+            out[r, i + 1, 0] = c * local[r, i, 0] + -s * local[r, i, 1] + x0
+            out[r, i + 1, 1] = s * local[r, i, 0] + c * local[r, i, 1] + y0
+            sine[r, i] = s * cos_l[r, i] + c * sin_l[r, i]
+            cosine[r, i] = c * cos_l[r, i] + -s * sin_l[r, i]
+    return out, sine, cosine
 
 
 def plan_to_reference(
@@ -139,12 +164,13 @@ def plan_to_reference(
         raise InputError(f"plan interval must be positive, got {interval_s!r}")
     num_proposals, num_poses, _ = plans.shape
     origin = np.broadcast_to(np.asarray(initial_pose, dtype=np.float64), (num_proposals, 3))
-    absolute = _absolute_poses(origin, plans)
-    values = np.concatenate([origin[:, None], absolute], axis=1)
+    values = _absolute_nodes(origin, plans)
     stamps = np.broadcast_to(np.asarray(timestamp_us, dtype=np.int64), (num_proposals,))
-    node_us = _plan_node_times_us(stamps, num_poses, interval_s, profile)
-    sample_us = np.clip(_sample_times_us(stamps, profile), node_us[:, :1], node_us[:, -1:])
-    return _interpolate(node_us, values, sample_us)
+    truncation = profile.microsecond_truncation
+    node_us = _plan_node_times_us(
+        stamps, num_poses, float(interval_s), int(round(interval_s * 1e6)), truncation
+    )
+    return _resample(node_us, values, stamps, truncation)
 
 
 def global_poses_to_reference(poses_global, interval_s: float, timestamp_us: int, profile="navsim-v1.1"):
@@ -161,5 +187,4 @@ def global_poses_to_reference(poses_global, interval_s: float, timestamp_us: int
         raise InputError("reference trajectory: contains NaN or inf poses")
     stamps = np.broadcast_to(np.asarray(timestamp_us, dtype=np.int64), (len(poses),))
     node_us = stamps[:, None] + np.arange(poses.shape[1], dtype=np.int64) * int(interval_s * 1e6)
-    sample_us = np.clip(_sample_times_us(stamps, profile), node_us[:, :1], node_us[:, -1:])
-    return _interpolate(node_us, poses, sample_us)
+    return _resample(node_us, poses, stamps, profile.microsecond_truncation)

@@ -6,7 +6,7 @@ import pytest
 
 from navsim_lite.geometry.se2 import normalize_angle
 from navsim_lite.metrics import ddc
-from navsim_lite.simulation import lqr
+from navsim_lite.simulation import lqr, trajectory
 from navsim_lite.simulation.profiles import PROFILES
 
 
@@ -91,3 +91,50 @@ def test_reference_profile_fit_equals_the_numpy_form(name):
     expected_velocity, expected_curvature = _numpy_profiles(poses, PROFILES[name])
     assert velocity.tobytes() == expected_velocity.tobytes()
     assert curvature.tobytes() == expected_curvature.tobytes()
+
+
+@pytest.mark.parametrize("truncation", [True, False])
+@pytest.mark.parametrize("interval_s", [0.5, 0.1, 0.25, 0.3])
+def test_node_and_sample_times_equal_the_numpy_form(truncation, interval_s):
+    """NAVSIM's float-seconds times (``np.arange`` in seconds, ``astype(int64)``), at realistic timestamps."""
+    rng = np.random.default_rng(3)
+    stamps = rng.integers(1_500_000_000_000_000, 1_700_000_000_000_000, 500)
+    num_poses = 8
+    node = trajectory._plan_node_times_us(
+        stamps, num_poses, interval_s, int(round(interval_s * 1e6)), truncation
+    )
+    samples = np.array([[trajectory._sample_time_us(t, k, truncation) for k in range(41)] for t in stamps])
+    if truncation:
+        start_s = (stamps * 1e-6)[:, None]
+        delta = (start_s + interval_s) - start_s
+        expected = (((start_s + np.arange(num_poses) * delta) + interval_s) * 1e6).astype(np.int64)
+        expected_samples = ((np.arange(0.0, 4.1, 0.1) + start_s) * 1e6).astype(np.int64)
+    else:
+        expected = stamps[:, None] + np.arange(1, num_poses + 1) * int(round(interval_s * 1e6))
+        expected_samples = stamps[:, None] + np.arange(41) * 100_000
+    assert np.array_equal(node, np.concatenate([stamps[:, None], expected], axis=1))
+    assert np.array_equal(samples, expected_samples)
+    if truncation:  # the float path does move some times off the exact microsecond
+        assert not np.array_equal(samples, stamps[:, None] + np.arange(41) * 100_000)
+
+
+def test_absolute_nodes_equal_the_numpy_composition():
+    rng = np.random.default_rng(4)
+    num = 300
+    origin = np.column_stack(
+        [rng.uniform(-1e6, 1e6, num), rng.uniform(-4e6, 4e6, num), rng.uniform(-np.pi, np.pi, num)]
+    )
+    local = np.stack([rng.uniform(-50, 80, (num, 8)), rng.uniform(-20, 20, (num, 8)),
+                      rng.uniform(-4, 4, (num, 8))], axis=-1)  # fmt: skip
+    x0, y0, h0 = (origin[:, i, None] for i in range(3))
+    c0, s0 = np.cos(h0), np.sin(h0)
+    cos_l, sin_l = np.cos(local[..., 2]), np.sin(local[..., 2])
+    expected = np.empty_like(local)
+    expected[..., 0] = c0 * local[..., 0] + -s0 * local[..., 1] + x0
+    expected[..., 1] = s0 * local[..., 0] + c0 * local[..., 1] + y0
+    expected[..., 2] = np.arctan2(s0 * cos_l + c0 * sin_l, c0 * cos_l + -s0 * sin_l)
+    nodes = trajectory._absolute_nodes(origin, local)
+    assert nodes.tobytes() == np.concatenate([origin[:, None], expected], axis=1).tobytes()
+    # one origin for every row (the broadcast view the scorer passes)
+    shared = trajectory._absolute_nodes(np.broadcast_to(origin[0], (num, 3)), local)
+    assert shared.tobytes() == trajectory._absolute_nodes(np.tile(origin[0], (num, 1)), local).tobytes()
