@@ -11,6 +11,7 @@ from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit
 from scipy.signal import savgol_filter
 
 from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
@@ -74,20 +75,6 @@ def phase_unwrap(headings: np.ndarray) -> np.ndarray:
     return headings - two_pi * adjustments
 
 
-def jerk(acceleration: np.ndarray, interval_s: float, window_length: int) -> np.ndarray:
-    """Rounded derivative of the (window-8) smoothed acceleration."""
-    return np.round(derivative(smoothed_acceleration(acceleration), interval_s, window_length), DECIMALS)
-
-
-def yaw_rate(unwrapped_headings: np.ndarray, interval_s: float) -> np.ndarray:
-    """Rounded derivative of headings already unwrapped (`phase_unwrap`, done once for both yaw signals)."""
-    return np.round(derivative(unwrapped_headings, interval_s), DECIMALS)
-
-
-def yaw_acceleration(unwrapped_headings: np.ndarray, interval_s: float, poly_order: int = 3) -> np.ndarray:
-    return np.round(derivative(unwrapped_headings, interval_s, poly_order=poly_order, order=2), DECIMALS)
-
-
 # The strict (low, high) bounds of the six signals, in the order of `COMFORT_CHECKS`.
 _LOW, _HIGH = np.array(
     [
@@ -101,7 +88,7 @@ _LOW, _HIGH = np.array(
 ).T
 
 
-def comfort_checks(
+def comfort_signals(
     states: np.ndarray,
     interval_s: float = 0.1,
     lon_lat_window: int | None = None,
@@ -109,11 +96,18 @@ def comfort_checks(
     lon_acceleration: np.ndarray | None = None,
     lat_acceleration: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The six comfort booleans ``(P, 6)`` (order `COMFORT_CHECKS`) of states ``(P, T, 11)``.
+    """The six rounded signals ``(6, P, T)`` (order `COMFORT_CHECKS`) of states ``(P, T, 11)``: smoothed
+    lon/lat accelerations; the derivatives of the (window-8) smoothed acceleration magnitude and lon
+    acceleration (jerk, lon jerk); the second and first derivatives of the unwrapped headings (yaw
+    acceleration, poly order 3; yaw rate). Each rounded to `DECIMALS`.
 
     v1.1 defaults: the lon/lat accelerations are smoothed with one quadratic over all T samples and the
     jerk derivative window is T. v2's history comfort passes window 8 / min(15, T) and accelerations
-    shifted to the vehicle centre; the jerk magnitude always uses the rear-axle values."""
+    shifted to the vehicle centre; the jerk magnitude always uses the rear-axle values.
+
+    The filters are numpy matrix products (`_filter`), one per operator over the stacked signals it
+    applies to; what lies between them (the unwrap, the stacking, the rounding) runs compiled, in the
+    operations `phase_unwrap` and ``np.round`` use."""
     num_steps = states.shape[1]
     ax = states[..., StateIndex.ACCELERATION_X]
     ay = states[..., StateIndex.ACCELERATION_Y]
@@ -121,17 +115,69 @@ def comfort_checks(
     lat = ay if lat_acceleration is None else lat_acceleration
     lon_lat_window = num_steps if lon_lat_window is None else lon_lat_window
     jerk_window = num_steps if jerk_window is None else jerk_window
-    headings = phase_unwrap(states[..., StateIndex.HEADING])
-    # Signals filtered by one operator go through one stacked product (each row's result is its own, so
-    # this is what filtering them one by one gives).
-    lon_lat = smoothed_acceleration(np.stack([lon, lat]), lon_lat_window)
-    jerks = jerk(np.stack([np.hypot(ax, ay), lon]), interval_s, jerk_window)
-    signals = np.stack(
-        [*lon_lat, *jerks, yaw_acceleration(headings, interval_s), yaw_rate(headings, interval_s)]
-    )  # (6, P, T)
-    per_signal = (-1,) + (1,) * (signals.ndim - 1)
-    within = np.all((signals > _LOW.reshape(per_signal)) & (signals < _HIGH.reshape(per_signal)), axis=-1)
-    return np.ascontiguousarray(np.moveaxis(within, 0, -1))
+    # (5, P, T): lon, lat | acceleration magnitude, lon | unwrapped headings
+    inputs = _filter_inputs(lon, lat, np.hypot(ax, ay), states[..., StateIndex.HEADING])
+    smoothed = _filter(inputs[2:4], 8, 2, 0, 1.0)  # the jerks differentiate the smoothed accelerations
+    return _rounded_signals(
+        _filter(inputs[:2], lon_lat_window, 2, 0, 1.0),
+        _filter(np.round(smoothed, DECIMALS), jerk_window, 2, 1, interval_s),
+        _filter(inputs[4], 5, 3, 2, interval_s),
+        _filter(inputs[4], 5, 2, 1, interval_s),
+    )
+
+
+@njit(cache=True)
+def _filter_inputs(lon, lat, magnitude, headings):
+    """The filters' inputs ``(5, P, T)``: lon, lat, the acceleration magnitude, lon again, and the
+    headings unwrapped as `phase_unwrap` does it (the rounded jumps summed in order, times 2 pi)."""
+    num, num_steps = headings.shape
+    two_pi = 2.0 * np.pi
+    out = np.empty((5, num, num_steps))
+    for r in range(num):
+        running = 0.0
+        for t in range(num_steps):
+            out[0, r, t] = lon[r, t]
+            out[1, r, t] = lat[r, t]
+            out[2, r, t] = magnitude[r, t]
+            out[3, r, t] = lon[r, t]
+            if t > 0:
+                jump = np.rint((headings[r, t] - headings[r, t - 1]) / two_pi)
+                running = jump if t == 1 else running + jump
+            out[4, r, t] = headings[r, t] - two_pi * running
+    return out
+
+
+_SCALE = 10.0**DECIMALS  # numpy's np.round(x, DECIMALS): rint(x * 10**DECIMALS) / 10**DECIMALS
+
+
+@njit(cache=True)
+def _rounded_signals(lon_lat, jerks, yaw_acceleration, yaw_rate) -> np.ndarray:
+    """The six filtered signals stacked ``(6, P, T)`` and rounded as ``np.round(x, DECIMALS)`` does."""
+    out = np.empty((6, *yaw_rate.shape))
+    out[0:2] = lon_lat
+    out[2:4] = jerks
+    out[4] = yaw_acceleration
+    out[5] = yaw_rate
+    return np.rint(out * _SCALE) / _SCALE
+
+
+def comfort_checks(states: np.ndarray, interval_s: float = 0.1, **windows_and_accelerations) -> np.ndarray:
+    """The six comfort booleans ``(P, 6)`` (order `COMFORT_CHECKS`) of states ``(P, T, 11)``: each signal
+    of `comfort_signals` (which takes the same keywords) strictly within its bounds at every step."""
+    return _within_bounds(comfort_signals(states, interval_s, **windows_and_accelerations), _LOW, _HIGH)
+
+
+@njit(cache=True)
+def _within_bounds(signals: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    num_signals, num, num_steps = signals.shape
+    within = np.ones((num, num_signals), dtype=np.bool_)
+    for k in range(num_signals):
+        for r in range(num):
+            for t in range(num_steps):
+                if not (signals[k, r, t] > low[k] and signals[k, r, t] < high[k]):
+                    within[r, k] = False
+                    break
+    return within
 
 
 def comfort(checks: np.ndarray) -> np.ndarray:

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from navsim_lite.geometry.se2 import normalize_angle
-from navsim_lite.metrics import ddc
+from navsim_lite.metrics import comfort, ddc
 from navsim_lite.simulation import lqr, trajectory
 from navsim_lite.simulation.profiles import PROFILES
+from navsim_lite.simulation.state import NUM_STATES, StateIndex
 
 
 def _numpy_windows(centres, mask, horizon):
@@ -138,3 +139,48 @@ def test_absolute_nodes_equal_the_numpy_composition():
     # one origin for every row (the broadcast view the scorer passes)
     shared = trajectory._absolute_nodes(np.broadcast_to(origin[0], (num, 3)), local)
     assert shared.tobytes() == trajectory._absolute_nodes(np.tile(origin[0], (num, 1)), local).tobytes()
+
+
+def _numpy_comfort_signals(states, interval_s, lon_lat_window, jerk_window, lon, lat):
+    """The six rounded comfort signals as numpy writes them (`comfort`'s readable helpers)."""
+    ax, ay = states[..., StateIndex.ACCELERATION_X], states[..., StateIndex.ACCELERATION_Y]
+    headings = comfort.phase_unwrap(states[..., StateIndex.HEADING])
+
+    def rounded(values):
+        return np.round(values, comfort.DECIMALS)
+
+    smoothed = comfort.smoothed_acceleration(np.stack([np.hypot(ax, ay), lon]))
+    return np.stack(
+        [
+            *comfort.smoothed_acceleration(np.stack([lon, lat]), lon_lat_window),
+            *rounded(comfort.derivative(smoothed, interval_s, jerk_window)),
+            rounded(comfort.derivative(headings, interval_s, poly_order=3, order=2)),
+            rounded(comfort.derivative(headings, interval_s)),
+        ]
+    )
+
+
+@pytest.mark.parametrize("windows", [(None, None), (8, 15)])
+def test_comfort_signals_equal_the_numpy_form(windows):
+    rng = np.random.default_rng(5)
+    num, num_steps = 300, 41
+    states = rng.normal(size=(num, num_steps, NUM_STATES)) * rng.uniform(0.01, 5.0, (num, 1, 1))
+    # headings that cross +-pi (the unwrap) and large ones
+    states[..., StateIndex.HEADING] = np.cumsum(rng.normal(0.0, 0.8, (num, num_steps)), axis=1) + 3.0
+    states[::7, :, StateIndex.HEADING] += 40.0
+    lon_lat_window, jerk_window = windows
+    if lon_lat_window is None:
+        lon, lat = states[..., StateIndex.ACCELERATION_X], states[..., StateIndex.ACCELERATION_Y]
+        keywords = {}
+    else:
+        lon, lat = rng.normal(size=(2, num, num_steps))
+        keywords = dict(lon_lat_window=8, jerk_window=15, lon_acceleration=lon, lat_acceleration=lat)
+    signals = comfort.comfort_signals(states, 0.1, **keywords)
+    expected = _numpy_comfort_signals(
+        states, 0.1, lon_lat_window or num_steps, jerk_window or num_steps, lon, lat
+    )
+    assert signals.tobytes() == expected.tobytes()
+    checks = comfort.comfort_checks(states, 0.1, **keywords)
+    within = (signals > comfort._LOW[:, None, None]) & (signals < comfort._HIGH[:, None, None])
+    assert np.array_equal(checks, within.all(axis=-1).T)
+    assert checks.any() and not checks.all()
