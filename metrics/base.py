@@ -14,6 +14,7 @@ Metrics are pure functions of their inputs and never import the scoring driver.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,7 +55,7 @@ class MetricOutput:
 
 def seconds(step, interval_s: float) -> float | None:
     """Step ``step`` in seconds from t0 (None where there is no such step)."""
-    return None if not np.isfinite(step) else round(float(step) * interval_s, 10)
+    return None if not math.isfinite(step) else round(float(step) * interval_s, 10)
 
 
 def explained_rows(mask: np.ndarray, explain: bool):

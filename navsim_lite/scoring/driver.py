@@ -97,10 +97,12 @@ def score_rows(
     valid = np.ones(num, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
     reasons = [None] * num if reasons is None else list(reasons)
     finite = np.isfinite(states).all(axis=(1, 2))
-    for i in np.flatnonzero(~finite & valid):
-        reasons[i] = f"proposal {i}: simulated states are not finite"
+    if not finite.all():
+        for i in np.flatnonzero(~finite & valid):
+            reasons[i] = f"proposal {i}: simulated states are not finite"
     valid = valid & finite
-    if not valid.all():  # invalid rows keep their (finite) first state, so every array stays finite
+    all_valid = bool(valid.all())
+    if not all_valid:  # invalid rows keep their (finite) first state, so every array stays finite
         states = np.where(valid[:, None, None], states, np.nan_to_num(states[:, :1]))
     if pack.num_frames < steps:
         raise InputError(f"{pack.num_frames} observation frames, need at least {steps}")
@@ -116,7 +118,9 @@ def score_rows(
     for metric in formula.METRICS:
         output = metric.evaluate(rows, terms)
         values = output.values
-        output.values = np.where(np.isnan(values), values, values * zero)  # invalid rows score 0
+        # invalid rows score 0 (with every row valid, float values stay as they are: v * 1.0 is v)
+        if not (all_valid and values.dtype == np.float64):
+            output.values = np.where(np.isnan(values), values, values * zero)
         terms[metric.NAME] = output
         details.update(output.details)
     columns, score = formula.aggregate({name: term.values for name, term in terms.items()}, human)
@@ -126,7 +130,7 @@ def score_rows(
             continue  # the human filter set this term to 1: nothing left to explain
         for row, explanation in term.explanations:
             explanations[row].append(explanation)
-    for i in np.flatnonzero(~valid):
+    for i in () if all_valid else np.flatnonzero(~valid):
         explanations[i] = [Explanation("valid", None, None, reasons[i] or "invalid proposal")]
     if explain:
         details.update(_closest_approach(rows))

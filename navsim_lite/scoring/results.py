@@ -103,12 +103,12 @@ class ScoreResult:
             if (type(value) is np.ndarray and value.ndim and len(value) == num) or type(value) is list
         ]
 
-    def select(self, indices) -> ScoreResult:
+    def select(self, indices, per_row_fields: list[str] | None = None) -> ScoreResult:
         """The proposals ``indices`` as a result of their own: an index array copies them, a slice gives
-        views."""
+        views. ``per_row_fields``: `_per_row_fields` when the caller has it already."""
         rows = indices if isinstance(indices, slice) else np.asarray(indices)
         values = dict(self.__dict__)
-        for name in self._per_row_fields():
+        for name in self._per_row_fields() if per_row_fields is None else per_row_fields:
             value = values[name]
             if type(value) is np.ndarray or isinstance(rows, slice):
                 values[name] = value[rows]
@@ -120,4 +120,7 @@ class ScoreResult:
     def split(self, bounds) -> list[ScoreResult]:
         """The consecutive proposals ``bounds[i]:bounds[i + 1]`` as results of their own (views of this
         result's arrays: splitting a batch copies nothing)."""
-        return [self.select(slice(start, end)) for start, end in zip(bounds[:-1], bounds[1:], strict=True)]
+        fields = self._per_row_fields()
+        return [
+            self.select(slice(start, end), fields) for start, end in zip(bounds[:-1], bounds[1:], strict=True)
+        ]

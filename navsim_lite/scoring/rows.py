@@ -67,7 +67,7 @@ class ProposalRows:
         """``(R, T)`` ego speed at the rear axle."""
         return np.hypot(self.states[..., StateIndex.VELOCITY_X], self.states[..., StateIndex.VELOCITY_Y])
 
-    @property
+    @cached_property
     def ego_radius(self) -> float:
         """Bounding-circle radius of the ego box."""
         return float(np.hypot(self.vehicle.half_length, self.vehicle.half_width))
