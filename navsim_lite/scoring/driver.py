@@ -196,7 +196,7 @@ def score_plans(
     with a reason; the others are unaffected. The result has the P agent rows; ``result.reference`` holds
     the reference's own row. ``explain=False`` skips the explanations (faster for large vocabularies)."""
     plans, valid, reasons = validate_plans(agent_plans_local, "plan")
-    safe_plans = np.where(valid[:, None, None], plans, 0.0)
+    safe_plans = plans if valid.all() else np.where(valid[:, None, None], plans, 0.0)
     references = plan_to_reference(scene.ego_rear_axle, safe_plans, interval_s, scene.timestamp_us, profile)
     offset = 0
     if reference_poses_global is not None:

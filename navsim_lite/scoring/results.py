@@ -115,7 +115,11 @@ class ScoreResult:
             else:
                 values[name] = [value[i] for i in rows]
         values["other_metrics"] = {name: value[rows] for name, value in self.other_metrics.items()}
-        return ScoreResult(**values)
+        # every field is set from this result's: fill the instance directly (the dataclass __init__ with
+        # its ~30 arguments is most of a small selection's cost)
+        selected = object.__new__(ScoreResult)
+        selected.__dict__.update(values)
+        return selected
 
     def split(self, bounds) -> list[ScoreResult]:
         """The consecutive proposals ``bounds[i]:bounds[i + 1]`` as results of their own (views of this

@@ -15,7 +15,7 @@ from navsim_lite.simulation.lqr import (
     tracker_command,
 )
 from navsim_lite.simulation.profiles import get_profile
-from navsim_lite.simulation.state import NUM_STATES, StateIndex
+from navsim_lite.simulation.state import NUM_STATES, StateIndex, one_per_row
 
 # NAVSIM propagates with a TimeDuration of int(0.1 * 1e6) us, read back as us * 1e-6 s.
 _NAVSIM_STEP_S = int(DISCRETIZATION_TIME_S * 1e6) * 1e-6
@@ -57,9 +57,7 @@ def simulate(
     initial = np.asarray(initial_state, dtype=np.float64)
     if initial.shape[-1] != NUM_STATES:
         raise InputError(f"initial_state: expected {NUM_STATES} entries, got shape {initial.shape}")
-    initial = np.ascontiguousarray(
-        np.broadcast_to(initial.reshape(-1, NUM_STATES), (num_proposals, NUM_STATES))
-    )
+    initial = one_per_row(initial.reshape(-1, NUM_STATES), num_proposals, (NUM_STATES,))
 
     velocity, curvature = fit_reference_profiles(reference, profile)
     step_s = _NAVSIM_STEP_S if profile.microsecond_truncation else DISCRETIZATION_TIME_S

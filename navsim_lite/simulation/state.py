@@ -50,3 +50,11 @@ def initial_state_array(rear_axle, velocity, acceleration) -> np.ndarray:
         acceleration, dtype=np.float64
     ).reshape(2)
     return state
+
+
+def one_per_row(value, num_rows: int, row_shape: tuple[int, ...], dtype=np.float64) -> np.ndarray:
+    """``value`` (one for every row, or one per row) as a C-contiguous array ``(num_rows, *row_shape)``
+    (a copy: cheaper than a broadcast view for the few-row arrays of scoring one scene)."""
+    out = np.empty((num_rows, *row_shape), dtype=dtype)
+    out[...] = value
+    return out

@@ -15,6 +15,7 @@ from numba import njit
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.se2 import wrap_angle_scalar
 from navsim_lite.simulation.profiles import get_profile
+from navsim_lite.simulation.state import one_per_row
 
 NUM_REFERENCE_POSES = 41
 REFERENCE_INTERVAL_S = 0.1
@@ -37,7 +38,7 @@ def validate_plans(plans, name: str = "plan") -> tuple[np.ndarray, np.ndarray, l
     finite = np.isfinite(array)
     valid = finite.all(axis=(1, 2))
     reasons: list[str | None] = [None] * len(array)
-    for index in np.flatnonzero(~valid):
+    for index in () if valid.all() else np.flatnonzero(~valid):
         pose, field = np.argwhere(~finite[index])[0]
         value = float(array[index, pose, field])
         reasons[index] = f"{name} {index}: pose {pose} {('x', 'y', 'heading')[field]} is {value!r}"
@@ -163,9 +164,9 @@ def plan_to_reference(
     if not interval_s > 0:
         raise InputError(f"plan interval must be positive, got {interval_s!r}")
     num_proposals, num_poses, _ = plans.shape
-    origin = np.broadcast_to(np.asarray(initial_pose, dtype=np.float64), (num_proposals, 3))
+    origin = one_per_row(initial_pose, num_proposals, (3,))
     values = _absolute_nodes(origin, plans)
-    stamps = np.broadcast_to(np.asarray(timestamp_us, dtype=np.int64), (num_proposals,))
+    stamps = one_per_row(timestamp_us, num_proposals, (), np.int64)
     truncation = profile.microsecond_truncation
     node_us = _plan_node_times_us(
         stamps, num_poses, float(interval_s), int(round(interval_s * 1e6)), truncation
@@ -185,6 +186,6 @@ def global_poses_to_reference(poses_global, interval_s: float, timestamp_us: int
         raise InputError(f"reference trajectory: expected shape (P, M>=2, 3), got {poses.shape}")
     if not np.isfinite(poses).all():
         raise InputError("reference trajectory: contains NaN or inf poses")
-    stamps = np.broadcast_to(np.asarray(timestamp_us, dtype=np.int64), (len(poses),))
+    stamps = one_per_row(timestamp_us, len(poses), (), np.int64)
     node_us = stamps[:, None] + np.arange(poses.shape[1], dtype=np.int64) * int(interval_s * 1e6)
     return _resample(node_us, poses, stamps, profile.microsecond_truncation)
