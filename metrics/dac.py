@@ -1,7 +1,7 @@
 """DAC: drivable area compliance (multiplier, {0, 1}; pdm-score.md §3.2).
 
-Shapes: ego-area flags ``(R, T, 3)``, corner containment ``(R, T, 5, K)`` in the K polygons of the row's
-scene."""
+Shapes: ego-area flags ``(R, T, 3)``; the explanation tests the corners of one step against the row's
+scene's drivable polygons (`ProposalRows.corners_off_drivable`)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from navsim_lite.geometry.boxes import CORNER_NAMES
 from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
-from navsim_lite.metrics.ego_area import NON_DRIVABLE_AREA, outside_corners
+from navsim_lite.metrics.ego_area import NON_DRIVABLE_AREA
 
 if TYPE_CHECKING:
     from navsim_lite.scoring.rows import ProposalRows
@@ -32,9 +32,7 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     explanations = []
     for p in explained_rows(dac < 1.0, rows.explain):
         step = int(np.argmax(areas[p, :, NON_DRIVABLE_AREA]))
-        in_polygons = rows.containment(slice(p, p + 1), slice(step, step + 1))[:, :, :5]
-        off_road = outside_corners(in_polygons, rows.pack.is_drivable[rows.row_scene[p : p + 1]])
-        names = tuple(CORNER_NAMES[c] for c in np.flatnonzero(off_road[0, 0]))
+        names = tuple(CORNER_NAMES[c] for c in np.flatnonzero(rows.corners_off_drivable(p, step)))
         at = seconds(step, rows.interval_s)
         explanations.append((p, Explanation(
             NAME, step, at, f"{', '.join(names)} corner(s) left the drivable area at {at} s", corners=names,

@@ -11,7 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from navsim_lite.geometry.boxes import ego_coords, first_box_contacts, nearest_boxes
-from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA
+from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA, outside_corners
 from navsim_lite.scene.tracks import TrackType
 from navsim_lite.scene.vehicle import VehicleParameters
 from navsim_lite.scoring.pack import ScenePack
@@ -98,6 +98,16 @@ class ProposalRows:
         )
         contained = self.pack.polygons.contains(points, row_scene, relevant)
         return contained.reshape(num, 6, num_steps, -1).transpose(0, 2, 1, 3)
+
+    def corners_off_drivable(self, row: int, step: int) -> np.ndarray:
+        """``(4,)`` which ego corners (FL, RL, RR, FR) of ``row`` at ``step`` lie in no drivable polygon of
+        its scene (DAC's explanations): the strict containment of those four points in the drivable
+        polygons only."""
+        scene = self.row_scene[row : row + 1]
+        is_drivable = self.pack.is_drivable[scene]
+        corners = np.ascontiguousarray(self.ego_boxes[row : row + 1, step])  # (1, 4, 2)
+        inside = self.pack.polygons.contains(corners, scene, is_drivable[:, None, :])  # (1, 4, K)
+        return outside_corners(inside[:, None], is_drivable)[0, 0]
 
     @cached_property
     def in_polygons(self) -> np.ndarray:

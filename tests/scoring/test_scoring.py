@@ -232,3 +232,31 @@ def test_the_scene_s_ego_box_is_the_one_scored(load_case):
     assert score_plans(wide, plan[None], 0.5, reference).drivable_area_compliance[0] == 0.0
     with pytest.raises(InputError, match="different ego boxes"):
         score_scenes([scene, wide], [plan[None], plan[None]], [reference, reference])
+
+
+def test_dac_corners_of_one_step_equal_the_dense_containment(load_case):
+    """The DAC explanation's corner test (four points against the drivable polygons only) names the
+    corners the dense containment of every point in every polygon does, at every step of every row."""
+    from navsim_lite.metrics.ego_area import outside_corners
+    from navsim_lite.metrics.pdms import MULTIPLIERS
+    from navsim_lite.scoring.driver import scene_initial_state
+    from navsim_lite.scoring.rows import ProposalRows
+    from navsim_lite.simulation import plan_to_reference
+
+    _, scene, plan, _ = _setup(load_case, "i10_cut_corner_off_road")
+    plans = plan[None] * np.array(
+        [[[1.0, 1.0, 1.0]], [[1.0, 3.0, 1.0]], [[1.0, -2.0, 1.0]], [[0.5, 1.0, 1.0]]]
+    )
+    references = plan_to_reference(scene.ego_rear_axle, plans, 0.5, scene.timestamp_us)
+    states = simulate(scene_initial_state(scene), references)
+    num = len(states)
+    rows = ProposalRows(
+        scene_pack(scene), states, np.zeros(num, dtype=np.int64), np.array([0]), np.ones(num, dtype=bool),
+        "v1", "batch", MULTIPLIERS, scene.vehicle, None, True, 0.1,
+    )  # fmt: skip
+    dense = outside_corners(rows.in_polygons, rows.pack.is_drivable[rows.row_scene])
+    one_step = np.array(
+        [[rows.corners_off_drivable(r, t) for t in range(states.shape[1])] for r in range(num)]
+    )
+    assert np.array_equal(one_step, dense)
+    assert dense.any() and not dense.all()  # some corners off the road, most on it
