@@ -21,7 +21,7 @@ PROGRESS_DISTANCE_THRESHOLD_M = 5.0
 
 def raw_progress(start_measure: np.ndarray, end_measure: np.ndarray) -> np.ndarray:
     """``(P,)`` metres: centreline arc length of the last centre minus the first, clipped at 0."""
-    return np.clip(end_measure - start_measure, 0.0, None)
+    return np.maximum(end_measure - start_measure, 0.0)  # what np.clip(x, 0.0, None) calls
 
 
 def ego_progress_v1(progress: np.ndarray, multiplier: np.ndarray, normaliser: np.ndarray) -> np.ndarray:
@@ -65,7 +65,8 @@ def normalisers(
 
 def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
     """EP ``(R,)`` from the centreline progress of the ego centre; details: the raw progress (metres)."""
-    measures = rows.pack.centerlines.project(rows.centres[:, [0, -1]], rows.row_scene)
+    first_and_last = rows.centres[:, :: rows.num_steps - 1]  # steps 0 and T - 1 (T >= 2), a view
+    measures = rows.pack.centerlines.project(first_and_last, rows.row_scene)
     progress = raw_progress(measures[:, 0], measures[:, 1])
     missing = [name for name in rows.multipliers if name not in terms]
     if missing:
