@@ -105,8 +105,8 @@ def comfort_signals(
     jerk derivative window is T. v2's history comfort passes window 8 / min(15, T) and accelerations
     shifted to the vehicle centre; the jerk magnitude always uses the rear-axle values.
 
-    The filters are numpy matrix products (`_filter`), one per operator over the stacked signals it
-    applies to; what lies between them (the unwrap, the stacking, the rounding) runs compiled, in the
+    The filters are numpy matrix products (two stacked calls: `_signal_operators`, then the jerk
+    derivative); what lies between them (the unwrap, the stacking, the rounding) runs compiled, in the
     operations `phase_unwrap` and ``np.round`` use."""
     num_steps = states.shape[1]
     ax = states[..., StateIndex.ACCELERATION_X]
@@ -115,24 +115,37 @@ def comfort_signals(
     lat = ay if lat_acceleration is None else lat_acceleration
     lon_lat_window = num_steps if lon_lat_window is None else lon_lat_window
     jerk_window = num_steps if jerk_window is None else jerk_window
-    # (5, P, T): lon, lat | acceleration magnitude, lon | unwrapped headings
+    # (6, P, T): lon, lat | acceleration magnitude, lon | unwrapped headings twice, each row filtered by
+    # its own operator in one stacked product (row by row, so each row's result is its own filter's)
     inputs = _filter_inputs(lon, lat, np.hypot(ax, ay), states[..., StateIndex.HEADING])
-    smoothed = _filter(inputs[2:4], 8, 2, 0, 1.0)  # the jerks differentiate the smoothed accelerations
-    return _rounded_signals(
-        _filter(inputs[:2], lon_lat_window, 2, 0, 1.0),
-        _filter(np.round(smoothed, DECIMALS), jerk_window, 2, 1, interval_s),
-        _filter(inputs[4], 5, 3, 2, interval_s),
-        _filter(inputs[4], 5, 2, 1, interval_s),
-    )
+    filtered = (inputs[:, :, None, :] @ _signal_operators(num_steps, lon_lat_window, float(interval_s)))[
+        :, :, 0
+    ]
+    # the jerks differentiate the smoothed accelerations, rounded
+    jerks = _filter(np.round(filtered[2:4], DECIMALS), jerk_window, 2, 1, interval_s)
+    return _rounded_signals(filtered, jerks)
+
+
+@lru_cache(maxsize=16)
+def _signal_operators(num_samples: int, lon_lat_window: int, interval_s: float) -> np.ndarray:
+    """``(6, 1, T, T)`` the filters of the six rows of `_filter_inputs`: the lon/lat smoothing (quadratic,
+    ``lon_lat_window``), the window-8 smoothing of the jerk inputs, the yaw acceleration (cubic, second
+    derivative, window 5) and the yaw rate (quadratic, first derivative, window 5)."""
+    smoothing = savgol_operator(num_samples, lon_lat_window, 2, 0, 1.0)
+    jerk_smoothing = savgol_operator(num_samples, 8, 2, 0, 1.0)
+    yaw_acceleration = savgol_operator(num_samples, 5, 3, 2, interval_s)
+    yaw_rate = savgol_operator(num_samples, 5, 2, 1, interval_s)
+    stacked = np.stack([smoothing, smoothing, jerk_smoothing, jerk_smoothing, yaw_acceleration, yaw_rate])
+    return stacked[:, None]
 
 
 @njit(cache=True)
 def _filter_inputs(lon, lat, magnitude, headings):
-    """The filters' inputs ``(5, P, T)``: lon, lat, the acceleration magnitude, lon again, and the
-    headings unwrapped as `phase_unwrap` does it (the rounded jumps summed in order, times 2 pi)."""
+    """The filters' inputs ``(6, P, T)``: lon, lat, the acceleration magnitude, lon again, and the
+    headings unwrapped as `phase_unwrap` does it (the rounded jumps summed in order, times 2 pi), twice."""
     num, num_steps = headings.shape
     two_pi = 2.0 * np.pi
-    out = np.empty((5, num, num_steps))
+    out = np.empty((6, num, num_steps))
     for r in range(num):
         running = 0.0
         for t in range(num_steps):
@@ -143,7 +156,7 @@ def _filter_inputs(lon, lat, magnitude, headings):
             if t > 0:
                 jump = np.rint((headings[r, t] - headings[r, t - 1]) / two_pi)
                 running = jump if t == 1 else running + jump
-            out[4, r, t] = headings[r, t] - two_pi * running
+            out[4, r, t] = out[5, r, t] = headings[r, t] - two_pi * running
     return out
 
 
@@ -151,13 +164,11 @@ _SCALE = 10.0**DECIMALS  # numpy's np.round(x, DECIMALS): rint(x * 10**DECIMALS)
 
 
 @njit(cache=True)
-def _rounded_signals(lon_lat, jerks, yaw_acceleration, yaw_rate) -> np.ndarray:
-    """The six filtered signals stacked ``(6, P, T)`` and rounded as ``np.round(x, DECIMALS)`` does."""
-    out = np.empty((6, *yaw_rate.shape))
-    out[0:2] = lon_lat
+def _rounded_signals(filtered, jerks) -> np.ndarray:
+    """The six signals ``(6, P, T)`` (the filtered rows, the jerks in rows 2 and 3) rounded as
+    ``np.round(x, DECIMALS)`` does."""
+    out = filtered.copy()
     out[2:4] = jerks
-    out[4] = yaw_acceleration
-    out[5] = yaw_rate
     return np.rint(out * _SCALE) / _SCALE
 
 
