@@ -160,10 +160,12 @@ def _numpy_comfort_signals(states, interval_s, lon_lat_window, jerk_window, lon,
     )
 
 
+@pytest.mark.parametrize("num", [1, 2, 3, 300])
 @pytest.mark.parametrize("windows", [(None, None), (8, 15)])
-def test_comfort_signals_equal_the_numpy_form(windows):
-    rng = np.random.default_rng(5)
-    num, num_steps = 300, 41
+def test_comfort_signals_equal_the_numpy_form(windows, num):
+    """Also for one, two and three rows: the stacked products' vectors then sit at other offsets."""
+    rng = np.random.default_rng(5 + num)
+    num_steps = 41
     states = rng.normal(size=(num, num_steps, NUM_STATES)) * rng.uniform(0.01, 5.0, (num, 1, 1))
     # headings that cross +-pi (the unwrap) and large ones
     states[..., StateIndex.HEADING] = np.cumsum(rng.normal(0.0, 0.8, (num, num_steps)), axis=1) + 3.0
@@ -183,4 +185,4 @@ def test_comfort_signals_equal_the_numpy_form(windows):
     checks = comfort.comfort_checks(states, 0.1, **keywords)
     within = (signals > comfort._LOW[:, None, None]) & (signals < comfort._HIGH[:, None, None])
     assert np.array_equal(checks, within.all(axis=-1).T)
-    assert checks.any() and not checks.all()
+    assert num < 300 or (checks.any() and not checks.all())
