@@ -32,7 +32,7 @@ _RASTER_MIN_CELL_M = 0.05
 # building them costs more than the exact tests they save; measured on nuScenes maps).
 RASTER_MAX_CELLS = 1 << 16
 SCORER_RASTER_MIN_POINTS = 16384
-GRID_CELL_M = 4.0  # cell of the scorer's candidate grid (`_build_grid`): about 5 polygons per cell
+GRID_CELL_M = 2.0  # m, cell of the scorer's candidate grid (`_build_grid`); 4 m cells left twice the exact tests
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
@@ -380,80 +380,101 @@ def _build_rasters(edges, edge_start, edge_count, swap, bounds, max_cells, min_c
         start[k] = total
         total += width[k] * height[k]
     classes = np.empty(total, dtype=np.uint8)
-    crossings = np.empty(max(edge_count.max(), 1) if num else 1)
     for k in range(num):
-        n, size, w0 = edge_count[k], cell[k], edge_start[k]
-        if n == 0:
+        if edge_count[k] == 0:
             continue
-        ox, oy, cols, rows = origin[k, 0], origin[k, 1], width[k], height[k]
-        grid = classes[start[k] : start[k] + cols * rows].reshape(rows, cols)
-        for j in range(rows):
-            cy = (j + 0.5) * size
-            m = 0
-            for w in range(w0, w0 + n):
-                ay, by = edges[w, 0, 1] - oy, edges[w, 1, 1] - oy
-                if (ay > cy) != (by > cy):
-                    ax, bx = edges[w, 0, 0] - ox, edges[w, 1, 0] - ox
-                    crossings[m] = ax + (cy - ay) * (bx - ax) / (by - ay)
-                    m += 1
-            ordered = np.sort(crossings[:m])
-            left = 0  # crossings at or left of the cell centre
-            for i in range(cols):
-                cx = (i + 0.5) * size
-                while left < m and ordered[left] <= cx:
-                    left += 1
-                grid[j, i] = _INSIDE if (m - left) % 2 == 1 else _OUTSIDE
-        margin = size * 1e-3
-        for w in range(w0, w0 + n):
-            ax, ay = edges[w, 0, 0] - ox, edges[w, 0, 1] - oy
-            bx, by = edges[w, 1, 0] - ox, edges[w, 1, 1] - oy
-            low_y, high_y = min(ay, by), max(ay, by)
-            low_x, high_x = min(ax, bx), max(ax, bx)
-            first_row = max(int(np.floor((low_y - margin) / size)), 0)
-            last_row = min(int(np.floor((high_y + margin) / size)), rows - 1)
-            for j in range(first_row, last_row + 1):
-                y0, y1 = max(low_y, j * size - margin), min(high_y, (j + 1) * size + margin)
-                if ay == by:
-                    x0, x1 = low_x, high_x
-                else:
-                    x0 = ax + (y0 - ay) * (bx - ax) / (by - ay)
-                    x1 = ax + (y1 - ay) * (bx - ax) / (by - ay)
-                    x0, x1 = max(min(x0, x1), low_x), min(max(x0, x1), high_x)
-                first_col = max(int(np.floor((x0 - margin) / size)), 0)
-                last_col = min(int(np.floor((x1 + margin) / size)), cols - 1)
-                grid[j, first_col : last_col + 1] = _UNKNOWN
+        grid = classes[start[k] : start[k] + width[k] * height[k]].reshape(height[k], width[k])
+        _rasterise(edges, edge_start[k], edge_count[k], False, origin[k, 0], origin[k, 1], cell[k], grid)
     return classes, origin, cell, width, height, start
 
 
 @njit(cache=True)
-def _grid_entries(bounds, relevant, cell, origin, width, height, base, cursor, entries):
-    """With empty ``entries``: count into ``cursor[c + 1]`` the polygons of each cell; else write them at
-    ``cursor[c]`` onwards."""
-    fill = len(entries) > 0
-    for g in range(relevant.shape[0]):
-        for k in range(relevant.shape[1]):
-            if not relevant[g, k]:
-                continue
-            first_col = int(np.floor((bounds[g, k, 0] - origin[g, 0]) / cell))
-            last_col = min(int(np.floor((bounds[g, k, 2] - origin[g, 0]) / cell)), width[g] - 1)
-            first_row = int(np.floor((bounds[g, k, 1] - origin[g, 1]) / cell))
-            last_row = min(int(np.floor((bounds[g, k, 3] - origin[g, 1]) / cell)), height[g] - 1)
-            for row in range(first_row, last_row + 1):
-                for col in range(first_col, last_col + 1):
-                    c = base[g] + row * width[g] + col
-                    if fill:
-                        entries[cursor[c]] = k
-                        cursor[c] += 1
+def _rasterise(edges, first_edge, num_edges, flip, origin_x, origin_y, size, grid):
+    """Classify the cells of ``grid (rows, cols)`` (cell (j, i) spans ``origin + (i, j) * size`` to
+    ``origin + (i + 1, j + 1) * size``) against the polygon whose edges are ``edges[first_edge:first_edge +
+    num_edges]`` (read with x and y exchanged where ``flip``): _UNKNOWN where an edge passes within a
+    thousandth of a cell, else the crossing parity of the cell centre (_INSIDE or _OUTSIDE)."""
+    rows, cols = grid.shape
+    first, second = (1, 0) if flip else (0, 1)
+    # Scanline parity at the cell centres: the crossings of each row's centre line, found edge by edge over
+    # the rows an edge spans (a row takes exactly the edges the straddle test admits), then sorted per row.
+    row_start = np.zeros(rows + 1, dtype=np.int64)
+    crossings = np.empty(0)
+    for sweep in range(2):
+        cursor = row_start[:-1].copy()
+        for w in range(first_edge, first_edge + num_edges):
+            ay, by = edges[w, 0, second] - origin_y, edges[w, 1, second] - origin_y
+            low_row = max(int(np.floor(min(ay, by) / size - 0.5)) - 1, 0)
+            high_row = min(int(np.floor(max(ay, by) / size - 0.5)) + 1, rows - 1)
+            for j in range(low_row, high_row + 1):
+                cy = (j + 0.5) * size
+                if (ay > cy) != (by > cy):
+                    if sweep == 0:
+                        row_start[j + 1] += 1
                     else:
-                        cursor[c + 1] += 1
+                        ax, bx = edges[w, 0, first] - origin_x, edges[w, 1, first] - origin_x
+                        crossings[cursor[j]] = ax + (cy - ay) * (bx - ax) / (by - ay)
+                        cursor[j] += 1
+        if sweep == 0:
+            row_start = np.cumsum(row_start)
+            crossings = np.empty(row_start[-1])
+    for j in range(rows):
+        ordered = crossings[row_start[j] : row_start[j + 1]]
+        m = len(ordered)
+        for a in range(1, m):  # insertion sort in place: a row crosses a few edges
+            value, b = ordered[a], a - 1
+            while b >= 0 and ordered[b] > value:
+                ordered[b + 1] = ordered[b]
+                b -= 1
+            ordered[b + 1] = value
+        left = 0  # crossings at or left of the cell centre
+        for i in range(cols):
+            cx = (i + 0.5) * size
+            while left < m and ordered[left] <= cx:
+                left += 1
+            grid[j, i] = _INSIDE if (m - left) % 2 == 1 else _OUTSIDE
+    margin = size * 1e-3
+    for w in range(first_edge, first_edge + num_edges):
+        ax, ay = edges[w, 0, first] - origin_x, edges[w, 0, second] - origin_y
+        bx, by = edges[w, 1, first] - origin_x, edges[w, 1, second] - origin_y
+        low_y, high_y = min(ay, by), max(ay, by)
+        low_x, high_x = min(ax, bx), max(ax, bx)
+        first_row = max(int(np.floor((low_y - margin) / size)), 0)
+        last_row = min(int(np.floor((high_y + margin) / size)), rows - 1)
+        for j in range(first_row, last_row + 1):
+            y0, y1 = max(low_y, j * size - margin), min(high_y, (j + 1) * size + margin)
+            if ay == by:
+                x0, x1 = low_x, high_x
+            else:
+                x0 = ax + (y0 - ay) * (bx - ax) / (by - ay)
+                x1 = ax + (y1 - ay) * (bx - ax) / (by - ay)
+                x0, x1 = max(min(x0, x1), low_x), min(max(x0, x1), high_x)
+            first_col = max(int(np.floor((x0 - margin) / size)), 0)
+            last_col = min(int(np.floor((x1 + margin) / size)), cols - 1)
+            grid[j, first_col : last_col + 1] = _UNKNOWN
 
 
 @njit(cache=True)
-def _build_grid(bounds, relevant, cell):
+def _cell_range(bounds, origin_x, origin_y, cell, width, height):
+    """First and last column and row of the grid cells that the box ``bounds`` (min x, min y, max x, max y)
+    meets."""
+    first_col = int(np.floor((bounds[0] - origin_x) / cell))
+    last_col = min(int(np.floor((bounds[2] - origin_x) / cell)), width - 1)
+    first_row = int(np.floor((bounds[1] - origin_y) / cell))
+    last_row = min(int(np.floor((bounds[3] - origin_y) / cell)), height - 1)
+    return first_col, last_col, first_row, last_row
+
+
+@njit(cache=True)
+def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
     """Per group a uniform grid over the bounding boxes of its ``relevant (G, K)`` polygons, each cell
-    listing the polygons whose box meets it (CSR: ``entries[cell_start[c]:cell_start[c + 1]]``, cell c =
-    ``base[g] + row * width[g] + col``). A point strictly inside a polygon's box lies in a cell that
-    lists the polygon, since the cell index is a monotone function of the coordinates."""
+    listing the polygons that may hold a point of it, with what the cell is for each (CSR:
+    ``entries[cell_start[c]:cell_start[c + 1]]`` and ``classes`` beside them, cell c = ``base[g] + row *
+    width[g] + col``): _INSIDE where the whole cell is strictly inside the polygon, _UNKNOWN where its
+    boundary passes near the cell (`_rasterise`); a cell wholly outside does not list it. A point strictly
+    inside a polygon's box lies in a cell of its box, since the cell index is a monotone function of the
+    coordinates. ``edges`` and the flat ``edge_start``, ``edge_count``, ``swap`` are the polygons' (in
+    their band frames, `PackedPolygons`)."""
     num_groups, num_polygons = relevant.shape
     origin = np.zeros((num_groups, 2))
     width = np.zeros(num_groups, dtype=np.int64)
@@ -474,12 +495,50 @@ def _build_grid(bounds, relevant, cell):
         width[g] = int(np.floor((max_x - min_x) / cell)) + 1
         height[g] = int(np.floor((max_y - min_y) / cell)) + 1
         total += width[g] * height[g]
+    # each relevant polygon's cells of its box, classified: one flat buffer, polygon by polygon
+    start = np.zeros(num_groups * num_polygons + 1, dtype=np.int64)
+    for g in range(num_groups):
+        for k in range(num_polygons):
+            size = 0
+            if relevant[g, k] and edge_count[g * num_polygons + k] > 0:
+                c0, c1, r0, r1 = _cell_range(
+                    bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g]
+                )
+                size = (c1 - c0 + 1) * (r1 - r0 + 1)
+            start[g * num_polygons + k + 1] = start[g * num_polygons + k] + size
+    cell_classes = np.empty(start[-1], dtype=np.uint8)
     counts = np.zeros(total + 1, dtype=np.int64)
-    _grid_entries(bounds, relevant, cell, origin, width, height, base, counts, counts[:0].astype(np.int32))
+    for g in range(num_groups):
+        for k in range(num_polygons):
+            flat = g * num_polygons + k
+            if start[flat + 1] == start[flat]:
+                continue
+            c0, c1, r0, r1 = _cell_range(bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g])
+            local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
+            _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], origin[g, 0] + c0 * cell,
+                       origin[g, 1] + r0 * cell, cell, local)  # fmt: skip
+            for row in range(r0, r1 + 1):
+                for col in range(c0, c1 + 1):
+                    if local[row - r0, col - c0] != _OUTSIDE:
+                        counts[base[g] + row * width[g] + col + 1] += 1
     cell_start = np.cumsum(counts)
     entries = np.empty(cell_start[-1], dtype=np.int32)
-    _grid_entries(bounds, relevant, cell, origin, width, height, base, cell_start[:-1].copy(), entries)
-    return origin, width, height, base, cell_start, entries, cell
+    classes = np.empty(cell_start[-1], dtype=np.uint8)
+    cursor = cell_start[:-1].copy()
+    for g in range(num_groups):
+        for k in range(num_polygons):
+            flat = g * num_polygons + k
+            if start[flat + 1] == start[flat]:
+                continue
+            c0, c1, r0, r1 = _cell_range(bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g])
+            local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
+            for row in range(r0, r1 + 1):
+                for col in range(c0, c1 + 1):
+                    if local[row - r0, col - c0] != _OUTSIDE:
+                        c = base[g] + row * width[g] + col
+                        entries[cursor[c]], classes[cursor[c]] = k, local[row - r0, col - c0]
+                        cursor[c] += 1
+    return origin, width, height, base, cell_start, entries, classes, cell
 
 
 @njit(cache=True)
@@ -496,7 +555,7 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
     out in the loop (not a helper taking the array tuples), which compiles to far faster code."""
     num_rows, num_steps = coords.shape[:2]
     num_polygons = bounds.shape[1]
-    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, grid_cell = grid
+    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, entry_classes, grid_cell = grid
     classes, raster_origin, raster_cell, raster_width, raster_height, raster_start = rasters
     swap = bands[0]
     out = np.zeros((num_rows, num_steps, 5), dtype=np.bool_)
@@ -528,20 +587,25 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                         wanted = masks[3, g, k] and not rear_in_intersection
                     if not wanted:
                         continue
-                    if not (
-                        bounds[g, k, 0] < px < bounds[g, k, 2] and bounds[g, k, 1] < py < bounds[g, k, 3]
-                    ):
-                        continue
-                    flat = g * num_polygons + k
-                    found = _UNKNOWN
-                    if use_raster:
-                        qx, qy = (py, px) if swap[flat] else (px, py)
-                        raster_col = int((qx - raster_origin[flat, 0]) / raster_cell[flat])
-                        raster_row = int((qy - raster_origin[flat, 1]) / raster_cell[flat])
-                        if 0 <= raster_col < raster_width[flat] and 0 <= raster_row < raster_height[flat]:
-                            found = classes[raster_start[flat] + raster_row * raster_width[flat] + raster_col]
-                    if found == _OUTSIDE or (found == _UNKNOWN and not _inside_banded(px, py, flat, bands)):
-                        continue
+                    found = entry_classes[e]  # _INSIDE: the whole cell is; else test the point
+                    if found == _UNKNOWN:
+                        if not (
+                            bounds[g, k, 0] < px < bounds[g, k, 2] and bounds[g, k, 1] < py < bounds[g, k, 3]
+                        ):
+                            continue
+                        flat = g * num_polygons + k
+                        if use_raster:
+                            qx, qy = (py, px) if swap[flat] else (px, py)
+                            raster_col = int((qx - raster_origin[flat, 0]) / raster_cell[flat])
+                            raster_row = int((qy - raster_origin[flat, 1]) / raster_cell[flat])
+                            if 0 <= raster_col < raster_width[flat] and 0 <= raster_row < raster_height[flat]:
+                                found = classes[
+                                    raster_start[flat] + raster_row * raster_width[flat] + raster_col
+                                ]
+                        if found == _OUTSIDE or (
+                            found == _UNKNOWN and not _inside_banded(px, py, flat, bands)
+                        ):
+                            continue
                     if point < 4:
                         on_drivable |= masks[1, g, k]
                         if masks[0, g, k]:
@@ -631,6 +695,9 @@ class PackedPolygons:
         out.band_count = pad_concatenate([p.band_count for p in packs], 0)
         out.edges = np.concatenate([p.edges for p in packs])
         out.band_members = np.concatenate([p.band_members for p in packs])
+        grids = [getattr(p, "_grid", None) for p in packs]
+        if all(grid is not None for grid in grids) and len({grid[1][-1] for grid in grids}) == 1:
+            out._grid = _concatenate_grids(grids)
         return out
 
     @property
@@ -695,10 +762,13 @@ class PackedPolygons:
         grid = getattr(self, "_grid", None)
         if grid is None or not np.array_equal(grid[0], masks):
             relevant = masks[0] | masks[1] | masks[3]
-            grid = self._grid = (np.array(masks), _build_grid(self.bounds, relevant, GRID_CELL_M))
+            grid = self._grid = (np.array(masks), _build_grid(
+                self.bounds, relevant, GRID_CELL_M, self.edges, self.edge_start.reshape(-1),
+                self.edge_count.reshape(-1), self.swap.reshape(-1),
+            ))  # fmt: skip
         return grid[1]
 
-    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "cell")
+    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "classes", "cell")
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What this single-group pack holds (and its grid, where built) as named arrays, for storing, but
@@ -739,6 +809,33 @@ class PackedPolygons:
             parts = [arrays[f"grid.{name}"] for name in cls._GRID_PARTS]
             out._grid = (arrays["grid.masks"], (*parts[:-1], float(parts[-1])))
         return out
+
+
+def _concatenate_grids(grids: list[tuple]) -> tuple:
+    """The cached `PackedPolygons.grid` of concatenated packs from theirs (the same cell size): each
+    pack's cells keep their entries, offset by the cells and entries before them, so that a batch of
+    scenes loaded from the metric cache builds no grid."""
+    masks = pad_concatenate([masks.swapaxes(0, 1) for masks, _ in grids], False).swapaxes(0, 1)  # (4, G, K)
+    parts = [grid for _, grid in grids]
+    origin, width, height, base, cell_start, entries, classes, cell = zip(*parts, strict=True)
+    cell_base = np.cumsum([0] + [len(start) - 1 for start in cell_start[:-1]])
+    entry_base = np.cumsum([0] + [start[-1] for start in cell_start[:-1]])
+    joined = (
+        np.concatenate(origin),
+        np.concatenate(width),
+        np.concatenate(height),
+        np.concatenate([b + offset for b, offset in zip(base, cell_base, strict=True)]),
+        np.concatenate(
+            [
+                cell_start[0][:1],
+                *(start[1:] + offset for start, offset in zip(cell_start, entry_base, strict=True)),
+            ]
+        ),
+        np.concatenate(entries),
+        np.concatenate(classes),
+        cell[0],
+    )
+    return masks, joined
 
 
 _NO_RASTERS = (np.zeros(0, dtype=np.uint8), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64),

@@ -1,8 +1,9 @@
-"""The scorer's compiled fast paths against their readable definitions: the per-polygon rasters decide only
-points the exact test agrees on (random points, vertices, points on edges and a hair off them, in a local
-and a UTM-like frame), the one-pass ego-area flags equal the flags from dense containment (with and
-without rasters, one group and several), and the fused first-contact search equals the first True of the
-dense contact tensor."""
+"""The scorer's compiled fast paths against their readable definitions: the per-polygon rasters and the
+classes of the candidate grid decide only points the exact test agrees on (random points, vertices, points
+on edges and a hair off them, in a local and a UTM-like frame), a batch's grid joined from its scenes'
+grids is the grid built over the batch, the one-pass ego-area flags equal the flags from dense
+containment (with and without rasters, one group and several), and the fused first-contact search equals
+the first True of the dense contact tensor."""
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from navsim_lite.geometry.boxes import box_corners, contact_extents, first_box_c
 from navsim_lite.geometry.polygons import (
     _INSIDE,
     _OUTSIDE,
+    _UNKNOWN,
     SCORER_RASTER_MIN_POINTS,
     PackedPolygons,
     strict_contains_exact,
@@ -81,6 +83,60 @@ def test_rasters_decide_only_what_the_exact_test_agrees_on(offset):
         looked_up += np.count_nonzero(inside_raster)
         assert not strict_contains_exact(_edges(polygon), polygon.exterior).any()  # vertices are outside
     assert decided > 0.7 * looked_up  # the raster settles most points (near-edge ones take the exact test)
+
+
+def _all_masks(pack):
+    return np.ones((4, pack.num_groups, pack.num_polygons), dtype=bool)
+
+
+@pytest.mark.parametrize("offset", [np.zeros(2), UTM], ids=["local", "utm"])
+def test_grid_lists_every_polygon_that_may_hold_a_point_of_the_cell(offset):
+    """A cell lists a polygon unless the polygon holds no point of it, and says _INSIDE only where the
+    exact test finds every point of it inside: so area flags may trust an _INSIDE entry and skip an
+    unlisted polygon."""
+    polygons = _polygons(offset)
+    pack = PackedPolygons([polygons])
+    origin, width, height, base, cell_start, entries, classes, cell = pack.grid(_all_masks(pack))
+    points = _hard_points(polygons, np.random.default_rng(1), 40_000)
+    col = np.floor((points[:, 0] - origin[0, 0]) / cell).astype(np.int64)
+    row = np.floor((points[:, 1] - origin[0, 1]) / cell).astype(np.int64)
+    on_grid = (col >= 0) & (col < width[0]) & (row >= 0) & (row < height[0])
+    cells = base[0] + row * width[0] + col
+    counts = {_INSIDE: 0, _UNKNOWN: 0, "unlisted inside box": 0}
+    for k, polygon in enumerate(polygons):
+        exact = strict_contains_exact(_edges(polygon), points)
+        found = np.full(len(points), -1)
+        for i in np.flatnonzero(on_grid):
+            listed = np.flatnonzero(entries[cell_start[cells[i]] : cell_start[cells[i] + 1]] == k)
+            if len(listed):
+                found[i] = classes[cell_start[cells[i]] + listed[0]]
+        assert not (exact & (found == -1)).any(), f"polygon {k}: a point inside, its cell does not list it"
+        assert not (~exact & (found == _INSIDE)).any(), f"polygon {k}: a cell says inside, a point is not"
+        assert set(np.unique(found[found >= 0])) <= {_INSIDE, _UNKNOWN}
+        min_x, min_y, max_x, max_y = pack.bounds[0, k]
+        in_box = (
+            (points[:, 0] > min_x) & (points[:, 0] < max_x) & (points[:, 1] > min_y) & (points[:, 1] < max_y)
+        )
+        counts[_INSIDE] += np.count_nonzero(found == _INSIDE)
+        counts[_UNKNOWN] += np.count_nonzero(found == _UNKNOWN)
+        counts["unlisted inside box"] += np.count_nonzero(in_box & (found == -1))
+    assert all(count > 1000 for count in counts.values()), counts  # each kind of answer is exercised
+
+
+def test_joined_grids_equal_the_grid_built_over_the_batch():
+    groups = [_polygons(UTM), _polygons(np.zeros(2))[:4], _polygons(UTM + 50.0)[1:]]
+    packs = [PackedPolygons([polygons]) for polygons in groups]
+    for pack in packs:
+        pack.grid(_all_masks(pack)[:, :, : pack.num_polygons])
+    joined = PackedPolygons.concatenate(packs)
+    masks = np.zeros((4, len(groups), joined.num_polygons), dtype=bool)
+    for g, polygons in enumerate(groups):
+        masks[:, g, : len(polygons)] = True
+    assert joined._grid is not None and np.array_equal(joined._grid[0], masks)
+    parts = joined.grid(masks)
+    del joined._grid
+    for part, built in zip(parts, joined.grid(masks), strict=True):
+        assert np.array_equal(part, built)
 
 
 def _dense_flags(pack, coords, rear_axles, group, masks):
