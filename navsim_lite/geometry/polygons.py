@@ -32,7 +32,8 @@ _RASTER_MIN_CELL_M = 0.05
 # building them costs more than the exact tests they save; measured on nuScenes maps).
 RASTER_MAX_CELLS = 1 << 16
 SCORER_RASTER_MIN_POINTS = 16384
-GRID_CELL_M = 2.0  # m, cell of the scorer's candidate grid (`_build_grid`); 4 m cells left twice the exact tests
+# m, cell of the scorer's candidate grid (`_build_grid`): 4 m cells left about twice the exact tests
+GRID_CELL_M = 2.0
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
