@@ -7,13 +7,12 @@ Shapes: states ``(R, T, 11)``, signals ``(R, T)``, checks ``(R, 6)``."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows
+from navsim_lite.metrics.savgol import savgol_operator
 from navsim_lite.simulation.state import StateIndex
 
 if TYPE_CHECKING:
@@ -29,23 +28,6 @@ MAX_ABS_LON_JERK = 4.13  # m/s^3
 MAX_ABS_YAW_ACCELERATION = 1.93  # rad/s^2
 MAX_ABS_YAW_RATE = 0.95  # rad/s
 DECIMALS = 8
-
-
-@lru_cache(maxsize=64)
-def savgol_operator(
-    num_samples: int, window: int, poly_order: int, order: int, interval_s: float
-) -> np.ndarray:
-    """``(T, T)`` matrix S with ``savgol_filter(x, ...) == x @ S`` (mode "interp" is linear in x), so a whole
-    batch is filtered by one matrix product instead of scipy's per-call edge fits."""
-    window = min(window, num_samples)
-    return savgol_filter(
-        np.eye(num_samples),
-        polyorder=poly_order,
-        window_length=window,
-        deriv=order,
-        delta=interval_s,
-        axis=-1,
-    )
 
 
 def _filter(signal: np.ndarray, window: int, poly_order: int, order: int, interval_s: float) -> np.ndarray:
