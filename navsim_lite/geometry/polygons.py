@@ -32,8 +32,9 @@ _RASTER_MIN_CELL_M = 0.05
 # building them costs more than the exact tests they save; measured on nuScenes maps).
 RASTER_MAX_CELLS = 1 << 16
 SCORER_RASTER_MIN_POINTS = 16384
-# m, cell of the scorer's candidate grid (`_build_grid`): 4 m cells left about twice the exact tests
-GRID_CELL_M = 2.0
+# m, cell of the scorer's candidate grid (`_build_grid`): 2 m cells leave a third fewer exact tests, but
+# four times the cells make a batch's joined grid cost more than they save
+GRID_CELL_M = 4.0
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
@@ -522,7 +523,7 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
                 for col in range(c0, c1 + 1):
                     if local[row - r0, col - c0] != _OUTSIDE:
                         counts[base[g] + row * width[g] + col + 1] += 1
-    cell_start = np.cumsum(counts)
+    cell_start = np.cumsum(counts).astype(np.int32)  # half the bytes a batch joins
     entries = np.empty(cell_start[-1], dtype=np.int32)
     classes = np.empty(cell_start[-1], dtype=np.uint8)
     cursor = cell_start[:-1].copy()
@@ -819,8 +820,8 @@ def _concatenate_grids(grids: list[tuple]) -> tuple:
     masks = pad_concatenate([masks.swapaxes(0, 1) for masks, _ in grids], False).swapaxes(0, 1)  # (4, G, K)
     parts = [grid for _, grid in grids]
     origin, width, height, base, cell_start, entries, classes, cell = zip(*parts, strict=True)
-    cell_base = np.cumsum([0] + [len(start) - 1 for start in cell_start[:-1]])
-    entry_base = np.cumsum([0] + [start[-1] for start in cell_start[:-1]])
+    cell_base = np.cumsum([0] + [len(start) - 1 for start in cell_start[:-1]]).tolist()
+    entry_base = np.cumsum([0] + [int(start[-1]) for start in cell_start[:-1]]).tolist()
     joined = (
         np.concatenate(origin),
         np.concatenate(width),
