@@ -697,9 +697,6 @@ class PackedPolygons:
         out.band_count = pad_concatenate([p.band_count for p in packs], 0)
         out.edges = np.concatenate([p.edges for p in packs])
         out.band_members = np.concatenate([p.band_members for p in packs])
-        grids = [getattr(p, "_grid", None) for p in packs]
-        if all(grid is not None for grid in grids) and len({grid[1][-1] for grid in grids}) == 1:
-            out._grid = _concatenate_grids(grids)
         return out
 
     @property
@@ -813,31 +810,45 @@ class PackedPolygons:
         return out
 
 
-def _concatenate_grids(grids: list[tuple]) -> tuple:
-    """The cached `PackedPolygons.grid` of concatenated packs from theirs (the same cell size): each
-    pack's cells keep their entries, offset by the cells and entries before them, so that a batch of
-    scenes loaded from the metric cache builds no grid."""
-    masks = pad_concatenate([masks.swapaxes(0, 1) for masks, _ in grids], False).swapaxes(0, 1)  # (4, G, K)
-    parts = [grid for _, grid in grids]
-    origin, width, height, base, cell_start, entries, classes, cell = zip(*parts, strict=True)
-    cell_base = np.cumsum([0] + [len(start) - 1 for start in cell_start[:-1]]).tolist()
-    entry_base = np.cumsum([0] + [int(start[-1]) for start in cell_start[:-1]]).tolist()
-    joined = (
-        np.concatenate(origin),
-        np.concatenate(width),
-        np.concatenate(height),
-        np.concatenate([b + offset for b, offset in zip(base, cell_base, strict=True)]),
-        np.concatenate(
-            [
-                cell_start[0][:1],
-                *(start[1:] + offset for start, offset in zip(cell_start, entry_base, strict=True)),
-            ]
-        ),
-        np.concatenate(entries),
-        np.concatenate(classes),
-        cell[0],
-    )
-    return masks, joined
+class SceneByScenePolygons:
+    """Single-group `PackedPolygons` of several scenes, queried like one pack of all of them: each query
+    runs scene by scene on that scene's rows and pads its polygon axis to the largest scene's. Joining
+    the packs instead would copy every scene's edges, bands and grid (about 16 MB for 60 nuScenes-sized
+    crops, a tenth of a batch's scoring) to save a compiled call per scene."""
+
+    def __init__(self, packs: list[PackedPolygons]):
+        if any(pack.num_groups != 1 for pack in packs):
+            raise ValueError("SceneByScenePolygons: one group per pack")
+        self.packs = packs
+        self.num_groups = len(packs)
+        self.num_polygons = max(pack.num_polygons for pack in packs)
+
+    def _scenes(self, group: np.ndarray):
+        """(scene, its rows, its pack) of each scene that ``group`` names."""
+        group = np.asarray(group, dtype=np.int64)
+        for g in np.unique(group).tolist():
+            yield g, np.flatnonzero(group == g), self.packs[g]
+
+    def contains(
+        self, points: np.ndarray, group: np.ndarray, relevant: np.ndarray | None = None
+    ) -> np.ndarray:
+        """`PackedPolygons.contains`, False beyond each scene's polygons."""
+        points = np.asarray(points, dtype=np.float64)
+        out = np.zeros((*points.shape[:2], self.num_polygons), dtype=bool)
+        for _, rows, pack in self._scenes(group):
+            mine = None
+            if relevant is not None:
+                mine = (relevant if len(relevant) == 1 else relevant[rows])[..., : pack.num_polygons]
+            out[rows, :, : pack.num_polygons] = pack.contains(points[rows], np.zeros(len(rows)), mine)
+        return out
+
+    def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
+        """`PackedPolygons.area_flags`, ``masks (4, S, K)`` per scene."""
+        out = np.empty((*np.shape(coords)[:2], 5), dtype=bool)
+        for g, rows, pack in self._scenes(group):
+            scene_masks = masks[:, g : g + 1, : pack.num_polygons]
+            out[rows] = pack.area_flags(coords[rows], rear_axles[rows], np.zeros(len(rows)), scene_masks)
+        return out
 
 
 _NO_RASTERS = (np.zeros(0, dtype=np.uint8), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.int64),

@@ -1,8 +1,9 @@
 """The scene side of scoring: one or more `ScoringScene`s packed into arrays, once per scene.
 
 Everything here depends on the scenes only, never on the proposals, so it is computed once per scene and
-cached on it (`scene_pack`); a batch of scenes packs all their objects in one pass and concatenates the
-scenes' map parts (`ScenePack.build`).
+cached on it (`scene_pack`); a batch of scenes packs all their objects in one pass, keeps each scene's
+polygons as they are (queried scene by scene) and concatenates their centrelines and masks
+(`ScenePack.build`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import box_corners, contact_extents, polygon_centroid
-from navsim_lite.geometry.polygons import PackedPolygons, pad_concatenate
+from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.map import DRIVABLE_LAYERS, LANE_LAYERS, FlatPolygons, MapLayer
@@ -50,7 +51,7 @@ class ScenePack:
     types: np.ndarray  # (O,)
     object_start: np.ndarray  # (S + 1,) scene s's objects are object_start[s]:object_start[s + 1]
     tokens: list[np.ndarray]
-    polygons: PackedPolygons
+    polygons: PackedPolygons | SceneByScenePolygons  # one scene | several, queried scene by scene
     is_lane: np.ndarray  # (S, K)
     is_drivable: np.ndarray
     is_on_route: np.ndarray
@@ -105,7 +106,7 @@ class ScenePack:
         polygon_masks = {name: pad_concatenate([m[name] for m in maps], False) for name in MAP_MASKS}
         return cls(
             **cls._objects(scenes),
-            polygons=PackedPolygons.concatenate([m["polygons"] for m in maps]),
+            polygons=SceneByScenePolygons([m["polygons"] for m in maps]),
             centerlines=PackedPolylines.concatenate([m["centerlines"] for m in maps]),
             **polygon_masks,
         )

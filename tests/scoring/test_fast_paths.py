@@ -1,7 +1,7 @@
 """The scorer's compiled fast paths against their readable definitions: the per-polygon rasters and the
 classes of the candidate grid decide only points the exact test agrees on (random points, vertices, points
-on edges and a hair off them, in a local and a UTM-like frame), a batch's grid joined from its scenes'
-grids is the grid built over the batch, the one-pass ego-area flags equal the flags from dense
+on edges and a hair off them, in a local and a UTM-like frame), a batch's polygons queried scene by scene
+answer as one pack of all its scenes, the one-pass ego-area flags equal the flags from dense
 containment (with and without rasters, one group and several), and the fused first-contact search equals
 the first True of the dense contact tensor."""
 
@@ -15,6 +15,7 @@ from navsim_lite.geometry.polygons import (
     _UNKNOWN,
     SCORER_RASTER_MIN_POINTS,
     PackedPolygons,
+    SceneByScenePolygons,
     strict_contains_exact,
 )
 from navsim_lite.metrics.ego_area import ego_area_flags
@@ -123,20 +124,33 @@ def test_grid_lists_every_polygon_that_may_hold_a_point_of_the_cell(offset):
     assert all(count > 1000 for count in counts.values()), counts  # each kind of answer is exercised
 
 
-def test_joined_grids_equal_the_grid_built_over_the_batch():
+def test_scene_by_scene_queries_equal_those_of_the_joined_pack():
+    """A batch's polygons queried scene by scene (rows of the scenes interleaved, scenes with different
+    polygon counts) answer as one pack holding all the scenes."""
     groups = [_polygons(UTM), _polygons(np.zeros(2))[:4], _polygons(UTM + 50.0)[1:]]
-    packs = [PackedPolygons([polygons]) for polygons in groups]
-    for pack in packs:
-        pack.grid(_all_masks(pack)[:, :, : pack.num_polygons])
-    joined = PackedPolygons.concatenate(packs)
+    joined = PackedPolygons(groups)
+    by_scene = SceneByScenePolygons([PackedPolygons([polygons]) for polygons in groups])
+    rng = np.random.default_rng(3)
     masks = np.zeros((4, len(groups), joined.num_polygons), dtype=bool)
     for g, polygons in enumerate(groups):
-        masks[:, g, : len(polygons)] = True
-    assert joined._grid is not None and np.array_equal(joined._grid[0], masks)
-    parts = joined.grid(masks)
-    del joined._grid
-    for part, built in zip(parts, joined.grid(masks), strict=True):
-        assert np.array_equal(part, built)
+        masks[:, g, : len(polygons)] = rng.random((4, len(polygons))) < 0.7
+    footprints = [_footprints(polygons, rng, 2, 41) for polygons in groups]
+    group = np.array([2, 0, 1, 0, 2, 1])
+    coords = np.concatenate(
+        [footprints[g][0][i : i + 1] for i, g in zip([0, 0, 0, 1, 1, 1], group, strict=True)]
+    )
+    rear = np.concatenate(
+        [footprints[g][1][i : i + 1] for i, g in zip([0, 0, 0, 1, 1, 1], group, strict=True)]
+    )
+    flags = by_scene.area_flags(coords, rear, group, masks)
+    assert np.array_equal(flags, joined.area_flags(coords, rear, group, masks))
+    assert flags.any() and not flags.all()
+    points = coords.reshape(len(group), -1, 2)
+    relevant = rng.random((len(group), 5, joined.num_polygons)) < 0.8
+    inside = by_scene.contains(points, group, relevant)
+    assert np.array_equal(inside, joined.contains(points, group, relevant))
+    assert np.array_equal(by_scene.contains(points, group), joined.contains(points, group))
+    assert inside.any()
 
 
 def _dense_flags(pack, coords, rear_axles, group, masks):
