@@ -98,11 +98,11 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     first_at_fault = np.zeros(first_step.shape, dtype=bool)
     if len(p_idx):
         o_idx = pack.object_index(row_scene[p_idx], n_idx)
-        angle = relative_angle(states[p_idx, t_idx, :3], pack.centroids[o_idx, t_idx])
+        angle = relative_angle(states[p_idx, t_idx, :3], pack.corners.centroids_at(o_idx, t_idx))
         front = segment_overlaps_convex(
             coords[p_idx, t_idx, FRONT_LEFT],
             coords[p_idx, t_idx, FRONT_RIGHT],
-            pack.corners[o_idx, t_idx],
+            pack.corners.at(o_idx, t_idx),
         )
         kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
         collision_types[p_idx, n_idx] = kinds

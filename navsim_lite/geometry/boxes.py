@@ -58,6 +58,48 @@ def _corners_from_trig(centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
             out[i, FRONT_RIGHT, axis] = centre - difference
 
 
+class LazyCorners:
+    """The corners of boxes ``(O, F, >=5)`` (x, y, heading, length, width per object and frame), each
+    computed on first use: a scene's scoring reads those of the few (object, frame) pairs near the ego
+    paths, not all O x F, and the trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives
+    for all of them (numpy's trig rounds element by element, whatever the array around it; the arithmetic
+    is per box). Computed corners stay, so a scene scored again computes only what it had not read."""
+
+    def __init__(self, boxes: np.ndarray):
+        self.boxes = boxes
+        self.corners = np.empty((*boxes.shape[:2], 4, 2))
+        self.computed = np.zeros(boxes.shape[:2], dtype=bool)
+
+    def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
+        """Compute the corners of the pairs ``(objects[i], frames[i])`` not computed yet."""
+        todo = ~self.computed[objects, frames]
+        if todo.any():
+            objects, frames = objects[todo], frames[todo]
+            self.corners[objects, frames] = corners_of_boxes(self.boxes[objects, frames, :5])
+            self.computed[objects, frames] = True
+
+    def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
+        self.compute(objects, frames)
+        return self.corners[objects, frames]
+
+    def centroids_at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
+        return polygon_centroid(self.at(objects, frames))
+
+    def read_by(self, kernel):
+        """``kernel(corners, computed, missing)``, a search that reads corners only where ``computed`` and
+        sets in ``missing (O, F)`` each pair it reached without them (`first_box_contacts`,
+        `nearest_boxes`): run until it misses none, computing what it missed in between (twice at most
+        where it marks all it could read after a miss, as those do)."""
+        while True:
+            missing = np.zeros(self.computed.shape, dtype=bool)
+            result = kernel(self.corners, self.computed, missing)
+            if not missing.any():
+                return result
+            self.compute(*np.nonzero(missing))
+
+
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
     """Ego footprint ``(..., 5, 2)``: FL, RL, RR, FR and the box centre, from rear-axle poses ``(..., >=3)``."""
     headings = poses[..., 2]
@@ -169,7 +211,7 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, centres, radius, usable, object_start, group, max_objects, extent,
+    corners, computed, missing, centres, radius, usable, object_start, group, max_objects, extent,
 ):  # fmt: skip
     """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
     none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
@@ -180,7 +222,10 @@ def first_box_contacts(
     ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
     ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
-    `contact_extents` for these T steps, frame offsets and ego radius. A pair is a contact when the
+    `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
+    ``computed (O, F)``: a pair the search reaches that is not is set in ``missing (O, F)``, and so is every
+    pair it could read after it for that object, whose result is then -2 (unknown; see `LazyCorners`,
+    which computes those and runs the search again). A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
     `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
@@ -204,7 +249,7 @@ def first_box_contacts(
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
         for n in range(object_start[g + 1] - object_start[g]):
             o = object_start[g] + n
-            found = -1
+            found, unknown = -1, False
             for c in range(num_chunks):
                 box = extent[o, c]
                 if (
@@ -227,6 +272,12 @@ def first_box_contacts(
                         reach = ego_radius + radius[o, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
+                        if not computed[o, f]:
+                            missing[o, f] = True
+                            unknown = True
+                            continue
+                        if unknown:
+                            continue
                         for v in range(4):
                             moved[v, 0] = ego_boxes[r, t, v, 0] + vx
                             moved[v, 1] = ego_boxes[r, t, v, 1] + vy
@@ -237,7 +288,7 @@ def first_box_contacts(
                         break
                 if found >= 0:
                     break
-            out[r, n] = found
+            out[r, n] = -2 if unknown else found
     return out
 
 
@@ -450,47 +501,77 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 
 @njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group
-):
+    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, object_start,
+    group,
+):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
-    ``corners (O, F, 4, 2)``, ``centres (O, F, 2)``, circumradii ``radius (O, F)``, ``usable (O, F)``, scene
-    g's are ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
-    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
-    earliest step and then the lowest object.
+    ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
+    ``radius (O, F)``, ``usable (O, F)``, scene g's are ``object_start[g]:object_start[g + 1]``). Returns
+    the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (the index in the
+    scene; -1 there); of equal distances, the earliest step and then the lowest object. A row that reaches
+    a pair whose corners are not computed sets it in ``missing (O, F)``, and every pair it could read after
+    it, and gets step -2 (unknown; see `LazyCorners`).
 
     Per row, the pair with the closest centres is measured first; every other pair only where its centres
-    are within the best distance so far plus both circumradii (a multiply-add per pair) and its
-    `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
-    distance, so a row costs about one squared centre distance per pair and a few exact distances."""
+    are within the best distance so far plus both circumradii (a multiply-add per pair; per object first,
+    with its closest centres and largest radius over the horizon, which skips every far object at once) and
+    its `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
+    distance, so a row costs about one squared centre distance per pair and a few exact distances. A pair
+    is skipped only where it is surely farther than the best so far, so the order of the visits (object by
+    object, as the arrays lie) does not change the result."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
     nearest = np.full(num_rows, -1, dtype=np.int64)
+    most = 0
+    for g in range(len(object_start) - 1):
+        most = max(most, object_start[g + 1] - object_start[g])
+    closest_by_object = np.empty(most)  # per object: its smallest squared centre distance over the horizon
+    widest = np.empty(most)  # and its largest circumradius
     for r in range(num_rows):
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
         closest, first_t, first_n = np.inf, -1, -1
-        for t in range(num_steps):
-            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-            for n in range(num_objects):
-                if usable[base + n, t]:
-                    dx, dy = centres[base + n, t, 0] - ex, centres[base + n, t, 1] - ey
-                    if dx * dx + dy * dy < closest:
-                        closest, first_t, first_n = dx * dx + dy * dy, t, n
+        for n in range(num_objects):
+            o = base + n
+            closest_by_object[n], widest[n] = np.inf, 0.0
+            for t in range(num_steps):
+                if usable[o, t]:
+                    dx, dy = centres[o, t, 0] - ego_centres[r, t, 0], centres[o, t, 1] - ego_centres[r, t, 1]
+                    squared = dx * dx + dy * dy
+                    closest_by_object[n] = min(closest_by_object[n], squared)
+                    widest[n] = max(widest[n], radius[o, t])
+                    # of equal distances, the earliest step and then the lowest object
+                    if squared < closest or (squared == closest and t < first_t):
+                        closest, first_t, first_n = squared, t, n
         if first_t < 0:
             continue
-        best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
+        unknown = not computed[base + first_n, first_t]
+        if unknown:  # its distance is at most that of the centres, which lie in the boxes
+            missing[base + first_n, first_t] = True
+            best = np.sqrt(closest) + _REACH_SLACK
+        else:
+            best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
-        for t in range(num_steps):
-            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-            for n in range(num_objects):
+        for n in range(num_objects):
+            reach = best + ego_radius + widest[n] + _REACH_SLACK
+            if closest_by_object[n] > reach * reach:  # so is every step's below
+                continue
+            for t in range(num_steps):
                 if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue
+                ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
                 cx, cy = centres[base + n, t, 0], centres[base + n, t, 1]
                 reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
+                    continue
+                if not computed[base + n, t]:
+                    missing[base + n, t] = True
+                    unknown = True
+                    continue
+                if unknown:
                     continue
                 box = corners[base + n, t]
                 if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
@@ -498,7 +579,10 @@ def nearest_boxes(
                 d = rectangle_distance(ego_corners[r, t], box)
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
-        distance[r], step[r], nearest[r] = best, best_t, best_n
+        if unknown:
+            step[r] = -2
+        else:
+            distance[r], step[r], nearest[r] = best, best_t, best_n
     return distance, step, nearest
 
 

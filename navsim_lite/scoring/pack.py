@@ -13,7 +13,7 @@ from functools import cached_property
 import numpy as np
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import box_corners, contact_extents, polygon_centroid
+from navsim_lite.geometry.boxes import LazyCorners, contact_extents
 from navsim_lite.geometry.polygons import PackedPolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -40,8 +40,7 @@ class ScenePack:
     the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: np.ndarray  # (O, F, 4, 2) object corners
-    centroids: np.ndarray  # (O, F, 2) GEOS centroids of the object polygons
+    corners: LazyCorners  # (O, F, 4, 2) object corners, each computed where a metric first reads it
     centres: np.ndarray  # (O, F, 2)
     radius: np.ndarray  # (O, F) bounding-circle radius
     usable: np.ndarray  # (O, F) present and not a red-light token
@@ -114,8 +113,7 @@ class ScenePack:
     def _objects(scenes: list[ScoringScene]) -> dict:
         """The object arrays of ``scenes``, concatenated object-major."""
         observations = [scene.observations for scene in scenes]
-        # (O, F, 6) in C order (concatenating the transposes would keep them frame-major), so that each
-        # column is a flat strided view for `box_corners`
+        # (O, F, 6) in C order (concatenating the transposes would keep them frame-major)
         boxes = np.ascontiguousarray(np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations]))
         types = np.concatenate([obs.types for obs in observations])
         red_light = np.array(
@@ -124,13 +122,10 @@ class ScenePack:
         present = np.concatenate([obs.present.T for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         first_speed = np.concatenate([obs.first_speed() for obs in observations])
-        corners = box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
-        centroids = polygon_centroid(corners)
         counts = [len(obs.tokens) for obs in observations]
         return {
             "scenes": list(scenes),
-            "corners": corners,
-            "centroids": centroids,
+            "corners": LazyCorners(boxes),
             "centres": np.ascontiguousarray(boxes[..., :2]),
             "radius": np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0,
             "usable": present & ~red_light[:, None],

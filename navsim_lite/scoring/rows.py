@@ -151,30 +151,26 @@ class ProposalRows:
             velocity = np.zeros((self.num_rows, num_steps, 2))
         if active is None:
             active = np.ones((self.num_rows, num_steps), dtype=bool)
-        return first_box_contacts(
-            np.ascontiguousarray(self.ego_boxes[:, steps]), np.ascontiguousarray(self.centres[:, steps]),
-            np.ascontiguousarray(velocity, dtype=np.float64),
-            np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64),
-            frame_offsets, np.ascontiguousarray(active), self.ego_radius,
-            pack.corners, pack.centres, pack.radius, pack.usable, pack.object_start, self.row_scene,
-            pack.max_objects, pack.contact_extents(self.ego_radius, num_steps, frame_offsets),
-        )  # fmt: skip
+        ego_boxes = np.ascontiguousarray(self.ego_boxes[:, steps])
+        ego_centres = np.ascontiguousarray(self.centres[:, steps])
+        velocity = np.ascontiguousarray(velocity, dtype=np.float64)
+        offsets_s = np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64)
+        active = np.ascontiguousarray(active)
+        extent = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
+        return pack.corners.read_by(lambda corners, computed, missing: first_box_contacts(
+            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
+            corners, computed, missing, pack.centres, pack.radius, pack.usable, pack.object_start,
+            self.row_scene, pack.max_objects, extent,
+        ))  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The exact smallest distance ``(R,)`` between each row's ego box and the objects of its scene at
         the same step over the horizon (inf where there are none), and its step and object ``(R,)`` (-1)."""
         pack = self.pack
-        return nearest_boxes(
-            self.ego_boxes,
-            self.centres,
-            self.ego_radius,
-            pack.corners,
-            pack.centres,
-            pack.radius,
-            pack.usable,
-            pack.object_start,
-            self.row_scene,
-        )
+        return pack.corners.read_by(lambda corners, computed, missing: nearest_boxes(
+            self.ego_boxes, self.centres, self.ego_radius, corners, computed, missing, pack.centres,
+            pack.radius, pack.usable, pack.object_start, self.row_scene,
+        ))  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""

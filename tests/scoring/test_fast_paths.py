@@ -2,12 +2,18 @@
 points the exact test agrees on (random points, vertices, points on edges and a hair off them, in a local
 and a UTM-like frame), the one-pass ego-area flags equal the flags from dense containment (with and
 without rasters, one group and several), and the fused first-contact search equals the first True of the
-dense contact tensor."""
+dense contact tensor, with all corners computed and with corners computed on demand (`LazyCorners`)."""
 
 import numpy as np
 import pytest
 
-from navsim_lite.geometry.boxes import box_corners, contact_extents, first_box_contacts, rectangles_overlap
+from navsim_lite.geometry.boxes import (
+    LazyCorners,
+    box_corners,
+    contact_extents,
+    first_box_contacts,
+    rectangles_overlap,
+)
 from navsim_lite.geometry.polygons import (
     _INSIDE,
     _OUTSIDE,
@@ -143,9 +149,9 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     active = rng.random((rows, steps)) < 0.85
     centres = rng.uniform(-8, 8, (groups, frames, objects, 2))
     sizes = rng.uniform(0.3, 3.0, (groups, frames, objects, 2))
-    corners = box_corners(
-        centres, rng.uniform(-np.pi, np.pi, (groups, frames, objects)), sizes[..., 0], sizes[..., 1]
-    )
+    headings = rng.uniform(-np.pi, np.pi, (groups, frames, objects))
+    corners = box_corners(centres, headings, sizes[..., 0], sizes[..., 1])
+    boxes = np.concatenate([centres, headings[..., None], 2.0 * sizes], axis=-1)  # what `LazyCorners` reads
     radius = np.hypot(sizes[..., 0], sizes[..., 1])
     usable = rng.random((groups, frames, objects)) < 0.8
     group = rng.integers(0, groups, rows)
@@ -153,12 +159,29 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     # the kernel's ragged layout: groups' objects concatenated object-major; group 1 holds one object fewer
     counts = np.array([objects, objects - 1])
     flat = [np.concatenate([np.swapaxes(a[g], 0, 1)[: counts[g]] for g in range(groups)])
-            for a in (corners, centres, radius, usable)]  # fmt: skip
-    flat = [np.ascontiguousarray(a) for a in flat]
+            for a in (corners, centres, radius, usable, boxes)]  # fmt: skip
+    flat_corners, flat_centres, flat_radius, flat_usable, flat_boxes = [np.ascontiguousarray(a) for a in flat]
     object_start = np.concatenate([[0], np.cumsum(counts)])
-    extent = contact_extents(flat[1], flat[2], flat[3], ego_radius, steps, frame_offsets)
-    found = first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-                               *flat, object_start, group, objects, extent)  # fmt: skip
+    extent = contact_extents(flat_centres, flat_radius, flat_usable, ego_radius, steps, frame_offsets)
+
+    def search(corners, computed, missing):
+        return first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+                                  corners, computed, missing, flat_centres, flat_radius, flat_usable,
+                                  object_start, group, objects, extent)  # fmt: skip
+
+    missing = np.zeros(flat_usable.shape, dtype=bool)
+    found = search(flat_corners, np.ones(flat_usable.shape, dtype=bool), missing)
+    assert not missing.any()
+    # on demand: the store starts with a few pairs computed and the others a box covering everything, so
+    # reading a pair that is not computed would be a contact
+    lazy = LazyCorners(flat_boxes)
+    lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
+    lazy.compute(*np.nonzero(rng.random(flat_usable.shape) < 0.2))
+    assert np.array_equal(lazy.read_by(search), found)
+    assert np.array_equal(lazy.corners[lazy.computed], flat_corners[lazy.computed])  # bit for bit
+    assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
+    missing[:] = False
+    assert np.array_equal(search(lazy.corners, lazy.computed, missing), found) and not missing.any()
     usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)

@@ -181,8 +181,9 @@ def test_each_angle_wrap_and_its_compiled_twin_agree():
 
 def test_nearest_boxes_prunes_nothing_that_is_closer():
     """The bound-pruned search equals measuring every pair: random ego paths among random objects, some
-    missing at some frames, several scenes."""
-    from navsim_lite.geometry.boxes import convex_distance, corners_of_boxes, nearest_boxes
+    missing at some frames, several scenes; and with corners computed on demand (`LazyCorners`), the same
+    result from only some of the pairs' corners."""
+    from navsim_lite.geometry.boxes import LazyCorners, convex_distance, corners_of_boxes, nearest_boxes
 
     rng = np.random.default_rng(3)
     rows, steps, scenes, objects = 40, 12, 3, 9
@@ -200,14 +201,26 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     counts = np.array([objects, objects - 2, objects])  # ragged: scene 1 has fewer objects
     object_start = np.concatenate([[0], np.cumsum(counts)])
     radius = np.hypot(obj[..., 3], obj[..., 4]) / 2.0
-    corners, centres, radii, present = [
+    corners, centres, radii, present, flat_boxes = [
         np.ascontiguousarray(np.concatenate([np.swapaxes(a[s], 0, 1)[: counts[s]] for s in range(scenes)]))
-        for a in (obj_corners, obj[..., :2], radius, usable)
+        for a in (obj_corners, obj[..., :2], radius, usable, obj)
     ]  # fmt: skip
     ego_radius = float(np.hypot(ego[..., 3], ego[..., 4]).max() / 2.0)  # one radius covering every ego box
-    distance, step, nearest = nearest_boxes(
-        ego_corners, ego[..., :2], ego_radius, corners, centres, radii, present, object_start, group
-    )
+
+    def search(corners, computed, missing):
+        return nearest_boxes(ego_corners, ego[..., :2], ego_radius, corners, computed, missing, centres, radii,
+                             present, object_start, group)  # fmt: skip
+
+    missing = np.zeros(present.shape, dtype=bool)
+    distance, step, nearest = search(corners, np.ones(present.shape, dtype=bool), missing)
+    assert not missing.any()
+    # on demand, with a box covering everything where corners are not computed: a read there would be 0
+    lazy = LazyCorners(flat_boxes)
+    lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
+    for got, expected in zip(lazy.read_by(search), (distance, step, nearest), strict=True):
+        assert np.array_equal(got, expected)
+    assert np.array_equal(lazy.corners[lazy.computed], corners[lazy.computed])
+    assert (present & ~lazy.computed).any()  # not every pair is measured
     usable[1, :, objects - 2 :] = False  # what the brute force sees of scene 1's missing objects
     every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
     every = np.where(usable[group], every, np.inf)

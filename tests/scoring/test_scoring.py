@@ -11,7 +11,7 @@ from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import convex_distance, ego_coords
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
-from navsim_lite.scoring.pack import scene_pack
+from navsim_lite.scoring.pack import ScenePack, scene_pack
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR
@@ -139,7 +139,8 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     pack = scene_pack(scene)
     corners = ego_coords(result.simulated_states, PACIFICA)[:, :, :4]  # (P, T, 4, 2)
     steps = corners.shape[1]
-    objects = pack.corners[:, :steps].transpose(1, 0, 2, 3)  # (T, N, 4, 2): the scene's only objects
+    objects = pack.corners.at(*np.indices((len(pack.usable), steps)))  # (N, T, 4, 2): the scene's only
+    objects = objects.transpose(1, 0, 2, 3)  # objects
     every = convex_distance(corners[:, :, None], objects[None])  # (P, T, N)
     every = np.where(pack.usable[:, :steps].T[None], every, np.inf)
     for row in (0, 2):
@@ -160,6 +161,46 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
                            [reference, _setup(load_case, "s01_follow_lane")[3]])  # fmt: skip
     np.testing.assert_array_equal(batched[0].clearance_m, result.clearance_m)
     assert batched[0].clearance_object == result.clearance_object
+
+
+def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_case, monkeypatch):
+    """A pack computes object corners only where a search reaches them (`LazyCorners`): every field and
+    explanation equals scoring with every corner computed up front, for scenes with at-fault collisions
+    and TTC events, scored the first time, again, and batched; scoring again computes nothing new."""
+    names = ["c01_rear_end_slow_lead", "c07_cone_partial_overlap", "i05_cross_traffic_ttc",
+             "i06_cross_traffic_collision", "c02_follow_slow_lead_safely"]  # fmt: skip
+
+    def score_all():
+        setups = [_setup(load_case, n) for n in names]
+        plans = [np.stack([plan, plan * np.array([1.4, 1.0, 1.0])]) for _, _, plan, _ in setups]
+        first = [score_plans(s[1], p, 0.5, s[3]) for s, p in zip(setups, plans, strict=True)]
+        packs = [scene_pack(s[1]) for s in setups]
+        computed = [pack.corners.computed.copy() for pack in packs]
+        again = [score_plans(s[1], p, 0.5, s[3]) for s, p in zip(setups, plans, strict=True)]
+        assert all(np.array_equal(a, pack.corners.computed) for a, pack in zip(computed, packs, strict=True))
+        fresh = [_setup(load_case, n) for n in names]
+        batched = score_scenes([s[1] for s in fresh], plans, [s[3] for s in fresh])
+        return first + again + batched, computed
+
+    lazy, computed = score_all()
+    assert not any(c.all() for c in computed) and all(c.any() for c in computed)
+    build = ScenePack.build.__func__
+
+    def build_computing_every_corner(cls, scenes):
+        pack = build(cls, scenes)
+        pack.corners.compute(*np.indices(pack.usable.shape).reshape(2, -1))
+        return pack
+
+    monkeypatch.setattr(ScenePack, "build", classmethod(build_computing_every_corner))
+    full, computed = score_all()
+    assert all(c.all() for c in computed)
+    for a, b in zip(lazy, full, strict=True):
+        for name, value in vars(b).items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(getattr(a, name), value, equal_nan=value.dtype.kind == "f"), name
+        assert a.clearance_object == b.clearance_object and repr(a.explanations) == repr(b.explanations)
+    assert (np.array([r.no_at_fault_collisions for r in lazy]) < 1).any()
+    assert (np.array([r.time_to_collision_within_bound for r in lazy]) < 1).any()
 
 
 def test_v2_epdms_terms(load_case):
