@@ -7,10 +7,12 @@ scenes' map parts (`ScenePack.build`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import LazyCorners, contact_extents
@@ -113,28 +115,31 @@ class ScenePack:
     def _objects(scenes: list[ScoringScene]) -> dict:
         """The object arrays of ``scenes``, concatenated object-major."""
         observations = [scene.observations for scene in scenes]
-        # (O, F, 6) in C order (concatenating the transposes would keep them frame-major)
-        boxes = np.ascontiguousarray(np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations]))
+        counts = [len(obs.tokens) for obs in observations]
+        object_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        num_frames = observations[0].num_frames
+        boxes = np.empty((object_start[-1], num_frames, 6))
+        centres = np.empty((object_start[-1], num_frames, 2))
+        radius = np.empty((object_start[-1], num_frames))
+        usable = np.empty((object_start[-1], num_frames), dtype=bool)
+        for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
+            parts = (boxes[start:end], centres[start:end], radius[start:end], usable[start:end])
+            _object_major(obs.boxes, obs.present, np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0, *parts)
         types = np.concatenate([obs.types for obs in observations])
-        red_light = np.array(
-            [RED_LIGHT_TOKEN in token for obs in observations for token in obs.tokens], dtype=bool
-        )
-        present = np.concatenate([obs.present.T for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         first_speed = np.concatenate([obs.first_speed() for obs in observations])
-        counts = [len(obs.tokens) for obs in observations]
         return {
             "scenes": list(scenes),
             "corners": LazyCorners(boxes),
-            "centres": np.ascontiguousarray(boxes[..., :2]),
-            "radius": np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0,
-            "usable": present & ~red_light[:, None],
+            "centres": centres,
+            "radius": radius,
+            "usable": usable,
             "is_agent": is_agent,
             "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
             "types": types,
-            "object_start": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            "object_start": object_start,
             "tokens": [obs.tokens for obs in observations],
-            "num_frames": observations[0].num_frames,
+            "num_frames": num_frames,
         }
 
     @staticmethod
@@ -165,6 +170,21 @@ class ScenePack:
             "is_intersection": masks[3],
             "centerlines": PackedPolylines([scene.centerline[:, :2]]),
         }
+
+
+@njit(cache=True)
+def _object_major(frame_boxes, present, red_light, boxes, centres, radius, usable):
+    """A scene's boxes ``(F, N, 6)`` object-major into ``boxes (N, F, 6)``, with their centres ``(N, F, 2)``,
+    bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and
+    whether the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``;
+    in one pass (numpy's transposing copies of the records, then the columns, cost several times more)."""
+    for f in range(frame_boxes.shape[0]):
+        for n in range(frame_boxes.shape[1]):
+            usable[n, f] = present[f, n] and not red_light[n]
+            for k in range(6):
+                boxes[n, f, k] = frame_boxes[f, n, k]
+            centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+            radius[n, f] = math.hypot(frame_boxes[f, n, 3], frame_boxes[f, n, 4]) / 2.0
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:

@@ -163,6 +163,22 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     assert batched[0].clearance_object == result.clearance_object
 
 
+def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
+    """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
+    bit for bit: centres, half-diagonal radii, and usable = present and not a red-light token."""
+    scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
+    scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
+    scenes[1].observations.present[::3, -1] = False
+    pack = ScenePack.build(scenes)
+    boxes = np.concatenate([scene.observations.boxes.transpose(1, 0, 2) for scene in scenes])
+    red = np.array([token.startswith("red_light") for scene in scenes for token in scene.observations.tokens])
+    present = np.concatenate([scene.observations.present.T for scene in scenes])
+    assert np.array_equal(pack.centres, boxes[..., :2]) and pack.centres.flags.c_contiguous
+    assert np.array_equal(pack.radius, np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)
+    assert np.array_equal(pack.usable, present & ~red[:, None]) and pack.usable.flags.c_contiguous
+    assert red.sum() == 1 and not present.all()
+
+
 def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_case, monkeypatch):
     """A pack computes object corners only where a search reaches them (`LazyCorners`): every field and
     explanation equals scoring with every corner computed up front, for scenes with at-fault collisions
