@@ -177,14 +177,19 @@ def _object_major(frame_boxes, present, red_light, boxes, centres, radius, usabl
     """A scene's boxes ``(F, N, 6)`` object-major into ``boxes (N, F, 6)``, with their centres ``(N, F, 2)``,
     bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and
     whether the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``;
-    in one pass (numpy's transposing copies of the records, then the columns, cost several times more)."""
-    for f in range(frame_boxes.shape[0]):
-        for n in range(frame_boxes.shape[1]):
+    in one pass (numpy's transposing copies of the records, then the columns, cost several times more).
+    hypot is most of the pass, and an object's size rarely changes: it is taken again only where it does."""
+    for n in range(frame_boxes.shape[1]):
+        length = width = half_diagonal = np.nan
+        for f in range(frame_boxes.shape[0]):
             usable[n, f] = present[f, n] and not red_light[n]
             for k in range(6):
                 boxes[n, f, k] = frame_boxes[f, n, k]
             centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
-            radius[n, f] = math.hypot(frame_boxes[f, n, 3], frame_boxes[f, n, 4]) / 2.0
+            if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
+                length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
+                half_diagonal = math.hypot(length, width) / 2.0
+            radius[n, f] = half_diagonal
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:

@@ -165,10 +165,13 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
 
 def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
-    bit for bit: centres, half-diagonal radii, and usable = present and not a red-light token."""
+    bit for bit: centres, half-diagonal radii (of sizes that change too), and usable = present and not a
+    red-light token."""
     scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
     scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
     scenes[1].observations.present[::3, -1] = False
+    scenes[0].observations.boxes[5:, 0, 3] += 0.5  # a size that changes (hypot is taken once per size)
+    scenes[0].observations.boxes[9:, 0, 4] -= 0.25
     pack = ScenePack.build(scenes)
     boxes = np.concatenate([scene.observations.boxes.transpose(1, 0, 2) for scene in scenes])
     red = np.array([token.startswith("red_light") for scene in scenes for token in scene.observations.tokens])
