@@ -500,27 +500,57 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 
 
 @njit(cache=True)
+def centre_extents(centres, radius, usable):
+    """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
+    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes`."""
+    out = np.empty((len(usable), 5))
+    for o in range(len(usable)):
+        out[o, :2], out[o, 2:4], out[o, 4] = np.inf, -np.inf, 0.0
+        for f in range(usable.shape[1]):
+            if usable[o, f]:
+                out[o, 0], out[o, 2] = min(out[o, 0], centres[o, f, 0]), max(out[o, 2], centres[o, f, 0])
+                out[o, 1], out[o, 3] = min(out[o, 1], centres[o, f, 1]), max(out[o, 3], centres[o, f, 1])
+                out[o, 4] = max(out[o, 4], radius[o, f])
+    return out
+
+
+@njit(cache=True)
+def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[float, int]:
+    """The smallest squared distance between ``ego_centres (T, 2)`` and one object's usable ``centres (F,
+    2)`` at the same step, and its earliest step (inf, -1 where there is none)."""
+    closest, first = np.inf, -1
+    for t in range(num_steps):
+        if usable[t]:
+            dx, dy = centres[t, 0] - ego_centres[t, 0], centres[t, 1] - ego_centres[t, 1]
+            if dx * dx + dy * dy < closest:
+                closest, first = dx * dx + dy * dy, t
+    return closest, first
+
+
+@njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, object_start,
-    group,
+    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, extents,
+    object_start, group,
 ):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
     ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
-    ``radius (O, F)``, ``usable (O, F)``, scene g's are ``object_start[g]:object_start[g + 1]``). Returns
-    the distance ``(R,)`` (inf where there is no object), its step and object ``(R,)`` (the index in the
-    scene; -1 there); of equal distances, the earliest step and then the lowest object. A row that reaches
-    a pair whose corners are not computed sets it in ``missing (O, F)``, and every pair it could read after
-    it, and gets step -2 (unknown; see `LazyCorners`).
+    ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
+    ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
+    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
+    earliest step and then the lowest object. A row that reaches a pair whose corners are not computed
+    sets it in ``missing (O, F)``, and every pair it could read after it, and gets step -2 (unknown; see
+    `LazyCorners`).
 
-    Per row, the pair with the closest centres is measured first; every other pair only where its centres
-    are within the best distance so far plus both circumradii (a multiply-add per pair; per object first,
-    with its closest centres and largest radius over the horizon, which skips every far object at once) and
-    its `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
-    distance, so a row costs about one squared centre distance per pair and a few exact distances. A pair
-    is skipped only where it is surely farther than the best so far, so the order of the visits (object by
-    object, as the arrays lie) does not change the result."""
+    Per row, the pair with the closest centres is measured first (found object by object, nearest centre
+    box first, skipping each object whose box is farther than the closest centres so far); every other
+    pair only where its centres are within the best distance so far plus both circumradii (a multiply-add
+    per pair; per object first, from its closest centres and largest radius, which skips every far object
+    at once) and its `_separation_bound` (exact for boxes side by side along the line of their centres)
+    is below that distance, so a row costs a few squared centre distances per object and a few exact
+    distances. A pair is skipped only where it is surely farther (in floating point too: rounding is
+    monotone) than the best so far, so the order of the visits does not change the result."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     distance = np.full(num_rows, np.inf)
     step = np.full(num_rows, -1, dtype=np.int64)
@@ -528,24 +558,30 @@ def nearest_boxes(
     most = 0
     for g in range(len(object_start) - 1):
         most = max(most, object_start[g + 1] - object_start[g])
-    closest_by_object = np.empty(most)  # per object: its smallest squared centre distance over the horizon
-    widest = np.empty(most)  # and its largest circumradius
+    # per object: a lower bound of its squared centre distances over the horizon (exact once visited)
+    closest_by_object = np.empty(most)
     for r in range(num_rows):
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
-        closest, first_t, first_n = np.inf, -1, -1
+        low_x, low_y = ego_centres[r, :, 0].min(), ego_centres[r, :, 1].min()
+        high_x, high_y = ego_centres[r, :, 0].max(), ego_centres[r, :, 1].max()
+        start, start_bound = -1, np.inf
         for n in range(num_objects):
-            o = base + n
-            closest_by_object[n], widest[n] = np.inf, 0.0
-            for t in range(num_steps):
-                if usable[o, t]:
-                    dx, dy = centres[o, t, 0] - ego_centres[r, t, 0], centres[o, t, 1] - ego_centres[r, t, 1]
-                    squared = dx * dx + dy * dy
-                    closest_by_object[n] = min(closest_by_object[n], squared)
-                    widest[n] = max(widest[n], radius[o, t])
-                    # of equal distances, the earliest step and then the lowest object
-                    if squared < closest or (squared == closest and t < first_t):
-                        closest, first_t, first_n = squared, t, n
+            box = extents[base + n]
+            gap_x = max(box[0] - high_x, low_x - box[2], 0.0)
+            gap_y = max(box[1] - high_y, low_y - box[3], 0.0)
+            closest_by_object[n] = gap_x * gap_x + gap_y * gap_y
+            if closest_by_object[n] < start_bound:
+                start, start_bound = n, closest_by_object[n]
+        closest, first_t, first_n = np.inf, -1, -1
+        for k in range(-1, num_objects if start >= 0 else -1):  # the nearest box first, then in order
+            n = start if k < 0 else k
+            if (k >= 0 and n == start) or closest_by_object[n] > closest:
+                continue
+            squared, t = _closest_centres(ego_centres[r], centres[base + n], usable[base + n], num_steps)
+            closest_by_object[n] = squared
+            if squared < closest or (squared == closest and (t, n) < (first_t, first_n)):
+                closest, first_t, first_n = squared, t, n
         if first_t < 0:
             continue
         unknown = not computed[base + first_n, first_t]
@@ -556,7 +592,7 @@ def nearest_boxes(
             best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
         for n in range(num_objects):
-            reach = best + ego_radius + widest[n] + _REACH_SLACK
+            reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
             if closest_by_object[n] > reach * reach:  # so is every step's below
                 continue
             for t in range(num_steps):

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import LazyCorners, contact_extents
+from navsim_lite.geometry.boxes import LazyCorners, centre_extents, contact_extents
 from navsim_lite.geometry.polygons import PackedPolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -75,6 +75,11 @@ class ScenePack:
                 self.centres, self.radius, self.usable, ego_radius, num_steps, frame_offsets
             )
         return cached
+
+    @cached_property
+    def centre_extents(self) -> np.ndarray:
+        """``(O, 5)`` `boxes.centre_extents` of the objects, which `nearest_boxes` prunes with."""
+        return centre_extents(self.centres, self.radius, self.usable)
 
     @cached_property
     def layer_masks(self) -> np.ndarray:

@@ -169,7 +169,7 @@ class ProposalRows:
         pack = self.pack
         return pack.corners.read_by(lambda corners, computed, missing: nearest_boxes(
             self.ego_boxes, self.centres, self.ego_radius, corners, computed, missing, pack.centres,
-            pack.radius, pack.usable, pack.object_start, self.row_scene,
+            pack.radius, pack.usable, pack.centre_extents, pack.object_start, self.row_scene,
         ))  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:

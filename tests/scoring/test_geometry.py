@@ -183,7 +183,13 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     """The bound-pruned search equals measuring every pair: random ego paths among random objects, some
     missing at some frames, several scenes; and with corners computed on demand (`LazyCorners`), the same
     result from only some of the pairs' corners."""
-    from navsim_lite.geometry.boxes import LazyCorners, convex_distance, corners_of_boxes, nearest_boxes
+    from navsim_lite.geometry.boxes import (
+        LazyCorners,
+        centre_extents,
+        convex_distance,
+        corners_of_boxes,
+        nearest_boxes,
+    )
 
     rng = np.random.default_rng(3)
     rows, steps, scenes, objects = 40, 12, 3, 9
@@ -209,7 +215,7 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
 
     def search(corners, computed, missing):
         return nearest_boxes(ego_corners, ego[..., :2], ego_radius, corners, computed, missing, centres, radii,
-                             present, object_start, group)  # fmt: skip
+                             present, centre_extents(centres, radii, present), object_start, group)  # fmt: skip
 
     missing = np.zeros(present.shape, dtype=bool)
     distance, step, nearest = search(corners, np.ones(present.shape, dtype=bool), missing)
