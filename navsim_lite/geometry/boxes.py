@@ -47,15 +47,33 @@ def _corners_from_trig(centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
     """`box_corners`' arithmetic, box by box (the same float64 operations in the same order as the
     vectorised form, a fifth of its time: no temporaries, no strided writes)."""
     for i in range(len(centre_x)):
-        for axis in range(2):
-            centre = centre_x[i] if axis == 0 else centre_y[i]
-            trig, trig_lat = (cos[i], cos_lat[i]) if axis == 0 else (sin[i], sin_lat[i])
-            across, along = half_width[i] * trig_lat, half_length[i] * trig
-            total, difference = across + along, across - along
-            out[i, FRONT_LEFT, axis] = centre + total
-            out[i, REAR_LEFT, axis] = centre + difference
-            out[i, REAR_RIGHT, axis] = centre - total
-            out[i, FRONT_RIGHT, axis] = centre - difference
+        _corners_into(out[i], centre_x[i], centre_y[i], cos[i], sin[i], cos_lat[i], sin_lat[i],
+                      half_length[i], half_width[i])  # fmt: skip
+
+
+@njit(cache=True)
+def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_length, half_width):
+    """One box's corners into ``out (4, 2)``: `box_corners`' float64 operations in its order."""
+    for axis in range(2):
+        centre = centre_x if axis == 0 else centre_y
+        trig, trig_lat = (cos, cos_lat) if axis == 0 else (sin, sin_lat)
+        across, along = half_width * trig_lat, half_length * trig
+        total, difference = across + along, across - along
+        out[FRONT_LEFT, axis] = centre + total
+        out[REAR_LEFT, axis] = centre + difference
+        out[REAR_RIGHT, axis] = centre - total
+        out[FRONT_RIGHT, axis] = centre - difference
+
+
+@njit(cache=True)
+def _corners_of_pairs(boxes, objects, frames, cos, sin, corners, computed):
+    """`corners_of_boxes` of ``boxes[objects[i], frames[i]]`` into ``corners`` (marked in ``computed``),
+    given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
+    for i in range(len(objects)):
+        o, f = objects[i], frames[i]
+        _corners_into(corners[o, f], boxes[o, f, 0], boxes[o, f, 1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
+                      boxes[o, f, 3] / 2.0, boxes[o, f, 4] / 2.0)  # fmt: skip
+        computed[o, f] = True
 
 
 class LazyCorners:
@@ -71,12 +89,17 @@ class LazyCorners:
         self.computed = np.zeros(boxes.shape[:2], dtype=bool)
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
-        """Compute the corners of the pairs ``(objects[i], frames[i])`` not computed yet."""
+        """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
+        yet: numpy's trig on their headings, then `box_corners`' arithmetic box by box (a few calls, as a
+        search needs a few hundred pairs)."""
+        objects, frames = np.ravel(objects), np.ravel(frames)
         todo = ~self.computed[objects, frames]
         if todo.any():
             objects, frames = objects[todo], frames[todo]
-            self.corners[objects, frames] = corners_of_boxes(self.boxes[objects, frames, :5])
-            self.computed[objects, frames] = True
+            headings = self.boxes[objects, frames, 2]
+            angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
+            _corners_of_pairs(self.boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
+                              self.computed)  # fmt: skip
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
