@@ -113,8 +113,9 @@ class LazyCorners:
     def read_by(self, kernel):
         """``kernel(corners, computed, missing)``, a search that reads corners only where ``computed`` and
         sets in ``missing (O, F)`` each pair it reached without them (`first_box_contacts`,
-        `nearest_boxes`): run until it misses none, computing what it missed in between (twice at most
-        where it marks all it could read after a miss, as those do)."""
+        `nearest_boxes`, which search again only what they left unknown): run until it misses none,
+        computing what it missed in between (twice at most where it marks all it could read after a miss,
+        as those do)."""
         while True:
             missing = np.zeros(self.computed.shape, dtype=bool)
             result = kernel(self.corners, self.computed, missing)
@@ -234,12 +235,12 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, computed, missing, centres, radius, usable, object_start, group, max_objects, extent,
+    corners, computed, missing, centres, radius, usable, object_start, group, extent, out,
 ):  # fmt: skip
-    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
-    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
-    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
-    order and only steps where ``active[r, t]``.
+    """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
+    + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
+    t] * offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t,
+    d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
     ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
@@ -247,8 +248,8 @@ def first_box_contacts(
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
     `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
     ``computed (O, F)``: a pair the search reaches that is not is set in ``missing (O, F)``, and so is every
-    pair it could read after it for that object, whose result is then -2 (unknown; see `LazyCorners`,
-    which computes those and runs the search again). A pair is a contact when the
+    pair it could read after it for that object, whose result stays -2 (unknown; see `LazyCorners`,
+    which computes those and runs the search again for them). A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
     `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
@@ -256,11 +257,14 @@ def first_box_contacts(
     num_rows, num_steps = ego_centres.shape[:2]
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    out = np.full((num_rows, max_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
     for r in range(num_rows):
         g = group[r]
+        num_objects = object_start[g + 1] - object_start[g]
+        out[r, num_objects:] = -1
+        if not (out[r, :num_objects] == -2).any():
+            continue
         swept[:, :2], swept[:, 2:] = np.inf, -np.inf
         for t in range(num_steps):
             if active[r, t]:
@@ -270,7 +274,9 @@ def first_box_contacts(
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
                     swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
-        for n in range(object_start[g + 1] - object_start[g]):
+        for n in range(num_objects):
+            if out[r, n] != -2:
+                continue
             o = object_start[g] + n
             found, unknown = -1, False
             for c in range(num_chunks):
@@ -553,17 +559,18 @@ def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[floa
 @njit(cache=True)
 def nearest_boxes(
     ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, extents,
-    object_start, group,
+    object_start, group, distance, step, nearest,
 ):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
     ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
     ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
-    ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
-    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
-    earliest step and then the lowest object. A row that reaches a pair whose corners are not computed
-    sets it in ``missing (O, F)``, and every pair it could read after it, and gets step -2 (unknown; see
+    ``object_start[g]:object_start[g + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for
+    the rows whose step is -2 (the others are kept), returned: the distance (inf where there is no
+    object), its step and object (the index in the scene; -1 there); of equal distances, the earliest step
+    and then the lowest object. A row that reaches a pair whose corners are not computed sets it in
+    ``missing (O, F)``, and every pair it could read after it, and keeps step -2 (unknown; see
     `LazyCorners`).
 
     Per row, the pair with the closest centres is measured first (found object by object, nearest centre
@@ -575,15 +582,14 @@ def nearest_boxes(
     distances. A pair is skipped only where it is surely farther (in floating point too: rounding is
     monotone) than the best so far, so the order of the visits does not change the result."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
-    distance = np.full(num_rows, np.inf)
-    step = np.full(num_rows, -1, dtype=np.int64)
-    nearest = np.full(num_rows, -1, dtype=np.int64)
     most = 0
     for g in range(len(object_start) - 1):
         most = max(most, object_start[g + 1] - object_start[g])
     # per object: a lower bound of its squared centre distances over the horizon (exact once visited)
     closest_by_object = np.empty(most)
     for r in range(num_rows):
+        if step[r] != -2:
+            continue
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
         low_x, low_y = ego_centres[r, :, 0].min(), ego_centres[r, :, 1].min()
@@ -606,6 +612,7 @@ def nearest_boxes(
             if squared < closest or (squared == closest and (t, n) < (first_t, first_n)):
                 closest, first_t, first_n = squared, t, n
         if first_t < 0:
+            distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
         unknown = not computed[base + first_n, first_t]
         if unknown:  # its distance is at most that of the centres, which lie in the boxes
@@ -638,9 +645,7 @@ def nearest_boxes(
                 d = rectangle_distance(ego_corners[r, t], box)
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
-        if unknown:
-            step[r] = -2
-        else:
+        if not unknown:
             distance[r], step[r], nearest[r] = best, best_t, best_n
     return distance, step, nearest
 

@@ -157,19 +157,22 @@ class ProposalRows:
         offsets_s = np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64)
         active = np.ascontiguousarray(active)
         extent = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
+        out = np.full((self.num_rows, pack.max_objects), -2, dtype=np.int64)  # -2: to search
         return pack.corners.read_by(lambda corners, computed, missing: first_box_contacts(
             ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
             corners, computed, missing, pack.centres, pack.radius, pack.usable, pack.object_start,
-            self.row_scene, pack.max_objects, extent,
+            self.row_scene, extent, out,
         ))  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The exact smallest distance ``(R,)`` between each row's ego box and the objects of its scene at
         the same step over the horizon (inf where there are none), and its step and object ``(R,)`` (-1)."""
         pack = self.pack
+        rows = self.num_rows
+        found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
         return pack.corners.read_by(lambda corners, computed, missing: nearest_boxes(
             self.ego_boxes, self.centres, self.ego_radius, corners, computed, missing, pack.centres,
-            pack.radius, pack.usable, pack.centre_extents, pack.object_start, self.row_scene,
+            pack.radius, pack.usable, pack.centre_extents, pack.object_start, self.row_scene, *found,
         ))  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:

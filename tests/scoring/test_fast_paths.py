@@ -164,24 +164,30 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     object_start = np.concatenate([[0], np.cumsum(counts)])
     extent = contact_extents(flat_centres, flat_radius, flat_usable, ego_radius, steps, frame_offsets)
 
-    def search(corners, computed, missing):
-        return first_box_contacts(ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-                                  corners, computed, missing, flat_centres, flat_radius, flat_usable,
-                                  object_start, group, objects, extent)  # fmt: skip
+    def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
+        out = np.full((rows, objects), -2, dtype=np.int64)
+        return lambda corners, computed, missing: first_box_contacts(
+            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, corners, computed,
+            missing, flat_centres, flat_radius, flat_usable, object_start, group, extent, out,
+        )  # fmt: skip
 
     missing = np.zeros(flat_usable.shape, dtype=bool)
-    found = search(flat_corners, np.ones(flat_usable.shape, dtype=bool), missing)
+    found = searcher()(flat_corners, np.ones(flat_usable.shape, dtype=bool), missing)
     assert not missing.any()
     # on demand: the store starts with a few pairs computed and the others a box covering everything, so
     # reading a pair that is not computed would be a contact
     lazy = LazyCorners(flat_boxes)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     lazy.compute(*np.nonzero(rng.random(flat_usable.shape) < 0.2))
-    assert np.array_equal(lazy.read_by(search), found)
+    once = searcher()(lazy.corners, lazy.computed, missing)  # one run: some results unknown, the rest final
+    assert (once == -2).any() and (once >= 0).any() and missing.any()
+    assert np.array_equal(once[once != -2], found[once != -2])
+    missing[:] = False
+    assert np.array_equal(lazy.read_by(searcher()), found)
     assert np.array_equal(lazy.corners[lazy.computed], flat_corners[lazy.computed])  # bit for bit
     assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
     missing[:] = False
-    assert np.array_equal(search(lazy.corners, lazy.computed, missing), found) and not missing.any()
+    assert np.array_equal(searcher()(lazy.corners, lazy.computed, missing), found) and not missing.any()
     usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)

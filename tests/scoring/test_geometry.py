@@ -213,17 +213,20 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     ]  # fmt: skip
     ego_radius = float(np.hypot(ego[..., 3], ego[..., 4]).max() / 2.0)  # one radius covering every ego box
 
-    def search(corners, computed, missing):
-        return nearest_boxes(ego_corners, ego[..., :2], ego_radius, corners, computed, missing, centres, radii,
-                             present, centre_extents(centres, radii, present), object_start, group)  # fmt: skip
+    def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
+        found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
+        return lambda corners, computed, missing: nearest_boxes(
+            ego_corners, ego[..., :2], ego_radius, corners, computed, missing, centres, radii, present,
+            centre_extents(centres, radii, present), object_start, group, *found,
+        )  # fmt: skip
 
     missing = np.zeros(present.shape, dtype=bool)
-    distance, step, nearest = search(corners, np.ones(present.shape, dtype=bool), missing)
+    distance, step, nearest = searcher()(corners, np.ones(present.shape, dtype=bool), missing)
     assert not missing.any()
     # on demand, with a box covering everything where corners are not computed: a read there would be 0
     lazy = LazyCorners(flat_boxes)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
-    for got, expected in zip(lazy.read_by(search), (distance, step, nearest), strict=True):
+    for got, expected in zip(lazy.read_by(searcher()), (distance, step, nearest), strict=True):
         assert np.array_equal(got, expected)
     assert np.array_equal(lazy.corners[lazy.computed], corners[lazy.computed])
     assert (present & ~lazy.computed).any()  # not every pair is measured
