@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, segment_overlaps_convex
+from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, polygon_centroid, segment_overlaps_convex
 from navsim_lite.geometry.se2 import relative_angle
 from navsim_lite.metrics.base import Explanation, MetricOutput, explained_pairs, seconds
 
@@ -98,11 +98,10 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     first_at_fault = np.zeros(first_step.shape, dtype=bool)
     if len(p_idx):
         o_idx = pack.object_index(row_scene[p_idx], n_idx)
-        angle = relative_angle(states[p_idx, t_idx, :3], pack.corners.centroids_at(o_idx, t_idx))
+        corners = pack.corners.at(o_idx, t_idx)
+        angle = relative_angle(states[p_idx, t_idx, :3], polygon_centroid(corners))
         front = segment_overlaps_convex(
-            coords[p_idx, t_idx, FRONT_LEFT],
-            coords[p_idx, t_idx, FRONT_RIGHT],
-            pack.corners.at(o_idx, t_idx),
+            coords[p_idx, t_idx, FRONT_LEFT], coords[p_idx, t_idx, FRONT_RIGHT], corners
         )
         kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
         collision_types[p_idx, n_idx] = kinds

@@ -216,19 +216,26 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     Objects as in `first_box_contacts`."""
     num_objects, num_frames = usable.shape
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
     extent = np.empty((num_objects, num_chunks, 4))
-    extent[..., :2], extent[..., 2:] = np.inf, -np.inf
+    grown = np.empty((num_frames, 4))  # one object's grown box per frame (empty where not usable)
     for o in range(num_objects):
+        for f in range(num_frames):
+            if usable[o, f]:
+                reach = radius[o, f] + ego_radius + 1e-3
+                grown[f, 0], grown[f, 1] = centres[o, f, 0] - reach, centres[o, f, 1] - reach
+                grown[f, 2], grown[f, 3] = centres[o, f, 0] + reach, centres[o, f, 1] + reach
+            else:
+                grown[f, :2], grown[f, 2:] = np.inf, -np.inf
         for c in range(num_chunks):
-            first = c * CONTACT_CHUNK + frame_offsets.min()
-            last = min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + frame_offsets.max()
-            for f in range(max(first, 0), min(last + 1, num_frames)):
-                if usable[o, f]:
-                    reach = radius[o, f] + ego_radius + 1e-3
-                    extent[o, c, 0] = min(extent[o, c, 0], centres[o, f, 0] - reach)
-                    extent[o, c, 1] = min(extent[o, c, 1], centres[o, f, 1] - reach)
-                    extent[o, c, 2] = max(extent[o, c, 2], centres[o, f, 0] + reach)
-                    extent[o, c, 3] = max(extent[o, c, 3], centres[o, f, 1] + reach)
+            first = max(c * CONTACT_CHUNK + low_offset, 0)
+            last = min(min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + high_offset, num_frames - 1)
+            low_x = low_y = np.inf
+            high_x = high_y = -np.inf
+            for f in range(first, last + 1):
+                low_x, low_y = min(low_x, grown[f, 0]), min(low_y, grown[f, 1])
+                high_x, high_y = max(high_x, grown[f, 2]), max(high_y, grown[f, 3])
+            extent[o, c, 0], extent[o, c, 1], extent[o, c, 2], extent[o, c, 3] = low_x, low_y, high_x, high_y
     return extent
 
 
