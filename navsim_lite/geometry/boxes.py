@@ -66,27 +66,31 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
 
 
 @njit(cache=True)
-def _corners_of_pairs(boxes, objects, frames, cos, sin, corners, computed):
-    """`corners_of_boxes` of ``boxes[objects[i], frames[i]]`` into ``corners`` (marked in ``computed``),
-    given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
+def _corners_of_pairs(frame_boxes, objects, frames, cos, sin, corners, computed):
+    """`corners_of_boxes` of ``frame_boxes[frames[i], objects[i]]`` into ``corners[objects[i], frames[i]]``
+    (marked in ``computed``), given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and
+    headings + pi / 2 (row 1)."""
     for i in range(len(objects)):
         o, f = objects[i], frames[i]
-        _corners_into(corners[o, f], boxes[o, f, 0], boxes[o, f, 1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
-                      boxes[o, f, 3] / 2.0, boxes[o, f, 4] / 2.0)  # fmt: skip
+        box = frame_boxes[f, o]
+        _corners_into(corners[o, f], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
+                      box[4] / 2.0)  # fmt: skip
         computed[o, f] = True
 
 
 class LazyCorners:
-    """The corners of boxes ``(O, F, >=5)`` (x, y, heading, length, width per object and frame), each
-    computed on first use: a scene's scoring reads those of the few (object, frame) pairs near the ego
+    """The corners ``(O, F, 4, 2)`` of boxes given frame-major, ``(F, O, >=5)`` (x, y, heading, length,
+    width per frame and object: a scene's observations as they are, not copied), each computed on first
+    use: a scene's scoring reads those of the few (object, frame) pairs near the ego
     paths, not all O x F, and the trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives
     for all of them (numpy's trig rounds element by element, whatever the array around it; the arithmetic
     is per box). Computed corners stay, so a scene scored again computes only what it had not read."""
 
-    def __init__(self, boxes: np.ndarray):
-        self.boxes = boxes
-        self.corners = np.empty((*boxes.shape[:2], 4, 2))
-        self.computed = np.zeros(boxes.shape[:2], dtype=bool)
+    def __init__(self, frame_boxes: np.ndarray):
+        self.frame_boxes = frame_boxes
+        num_frames, num_objects = frame_boxes.shape[:2]
+        self.corners = np.empty((num_objects, num_frames, 4, 2))
+        self.computed = np.zeros((num_objects, num_frames), dtype=bool)
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
@@ -96,9 +100,9 @@ class LazyCorners:
         todo = ~self.computed[objects, frames]
         if todo.any():
             objects, frames = objects[todo], frames[todo]
-            headings = self.boxes[objects, frames, 2]
+            headings = self.frame_boxes[frames, objects, 2]
             angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
-            _corners_of_pairs(self.boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
+            _corners_of_pairs(self.frame_boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
                               self.computed)  # fmt: skip
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:

@@ -123,19 +123,23 @@ class ScenePack:
         counts = [len(obs.tokens) for obs in observations]
         object_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         num_frames = observations[0].num_frames
-        boxes = np.empty((object_start[-1], num_frames, 6))
         centres = np.empty((object_start[-1], num_frames, 2))
         radius = np.empty((object_start[-1], num_frames))
         usable = np.empty((object_start[-1], num_frames), dtype=bool)
         for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
-            parts = (boxes[start:end], centres[start:end], radius[start:end], usable[start:end])
+            parts = (centres[start:end], radius[start:end], usable[start:end])
             _object_major(obs.boxes, obs.present, np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0, *parts)
         types = np.concatenate([obs.types for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         first_speed = np.concatenate([obs.first_speed() for obs in observations])
         return {
             "scenes": list(scenes),
-            "corners": LazyCorners(boxes),
+            # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
+            "corners": LazyCorners(
+                observations[0].boxes
+                if len(observations) == 1
+                else np.concatenate([obs.boxes for obs in observations], axis=1)
+            ),
             "centres": centres,
             "radius": radius,
             "usable": usable,
@@ -178,18 +182,16 @@ class ScenePack:
 
 
 @njit(cache=True)
-def _object_major(frame_boxes, present, red_light, boxes, centres, radius, usable):
-    """A scene's boxes ``(F, N, 6)`` object-major into ``boxes (N, F, 6)``, with their centres ``(N, F, 2)``,
-    bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and
-    whether the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``;
-    in one pass (numpy's transposing copies of the records, then the columns, cost several times more).
-    hypot is most of the pass, and an object's size rarely changes: it is taken again only where it does."""
+def _object_major(frame_boxes, present, red_light, centres, radius, usable):
+    """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
+    bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
+    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; in one
+    pass (numpy's transposing copies of the records, then the columns, cost several times more). hypot is
+    most of the pass, and an object's size rarely changes: it is taken again only where it does."""
     for n in range(frame_boxes.shape[1]):
         length = width = half_diagonal = np.nan
         for f in range(frame_boxes.shape[0]):
             usable[n, f] = present[f, n] and not red_light[n]
-            for k in range(6):
-                boxes[n, f, k] = frame_boxes[f, n, k]
             centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
             if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]

@@ -176,7 +176,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     assert not missing.any()
     # on demand: the store starts with a few pairs computed and the others a box covering everything, so
     # reading a pair that is not computed would be a contact
-    lazy = LazyCorners(flat_boxes)
+    lazy = LazyCorners(np.swapaxes(flat_boxes, 0, 1))  # frame-major, as a scene holds them
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     lazy.compute(*np.nonzero(rng.random(flat_usable.shape) < 0.2))
     once = searcher()(lazy.corners, lazy.computed, missing)  # one run: some results unknown, the rest final

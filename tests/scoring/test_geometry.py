@@ -224,7 +224,7 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     distance, step, nearest = searcher()(corners, np.ones(present.shape, dtype=bool), missing)
     assert not missing.any()
     # on demand, with a box covering everything where corners are not computed: a read there would be 0
-    lazy = LazyCorners(flat_boxes)
+    lazy = LazyCorners(np.swapaxes(flat_boxes, 0, 1))  # frame-major, as a scene holds them
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     for got, expected in zip(lazy.read_by(searcher()), (distance, step, nearest), strict=True):
         assert np.array_equal(got, expected)
