@@ -47,15 +47,85 @@ def _corners_from_trig(centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
     """`box_corners`' arithmetic, box by box (the same float64 operations in the same order as the
     vectorised form, a fifth of its time: no temporaries, no strided writes)."""
     for i in range(len(centre_x)):
-        for axis in range(2):
-            centre = centre_x[i] if axis == 0 else centre_y[i]
-            trig, trig_lat = (cos[i], cos_lat[i]) if axis == 0 else (sin[i], sin_lat[i])
-            across, along = half_width[i] * trig_lat, half_length[i] * trig
-            total, difference = across + along, across - along
-            out[i, FRONT_LEFT, axis] = centre + total
-            out[i, REAR_LEFT, axis] = centre + difference
-            out[i, REAR_RIGHT, axis] = centre - total
-            out[i, FRONT_RIGHT, axis] = centre - difference
+        _corners_into(out[i], centre_x[i], centre_y[i], cos[i], sin[i], cos_lat[i], sin_lat[i],
+                      half_length[i], half_width[i])  # fmt: skip
+
+
+@njit(cache=True)
+def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_length, half_width):
+    """One box's corners into ``out (4, 2)``: `box_corners`' float64 operations in its order."""
+    for axis in range(2):
+        centre = centre_x if axis == 0 else centre_y
+        trig, trig_lat = (cos, cos_lat) if axis == 0 else (sin, sin_lat)
+        across, along = half_width * trig_lat, half_length * trig
+        total, difference = across + along, across - along
+        out[FRONT_LEFT, axis] = centre + total
+        out[REAR_LEFT, axis] = centre + difference
+        out[REAR_RIGHT, axis] = centre - total
+        out[FRONT_RIGHT, axis] = centre - difference
+
+
+@njit(cache=True)
+def _corners_of_pairs(frame_boxes, objects, frames, cos, sin, corners, computed):
+    """`corners_of_boxes` of ``frame_boxes[frames[i], objects[i]]`` into ``corners[objects[i], frames[i]]``
+    (marked in ``computed``), given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and
+    headings + pi / 2 (row 1)."""
+    for i in range(len(objects)):
+        o, f = objects[i], frames[i]
+        box = frame_boxes[f, o]
+        _corners_into(corners[o, f], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
+                      box[4] / 2.0)  # fmt: skip
+        computed[o, f] = True
+
+
+class LazyCorners:
+    """The corners ``(O, F, 4, 2)`` of boxes given frame-major, ``(F, O, >=5)`` (x, y, heading, length,
+    width per frame and object: a scene's observations as they are, not copied), each computed on first
+    use: a scene's scoring reads those of the few (object, frame) pairs near the ego
+    paths, not all O x F, and the trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives
+    for all of them (numpy's trig rounds element by element, whatever the array around it; the arithmetic
+    is per box). Computed corners stay, so a scene scored again computes only what it had not read."""
+
+    def __init__(self, frame_boxes: np.ndarray):
+        self.frame_boxes = frame_boxes
+        num_frames, num_objects = frame_boxes.shape[:2]
+        self.corners = np.empty((num_objects, num_frames, 4, 2))
+        self.computed = np.zeros((num_objects, num_frames), dtype=bool)
+
+    def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
+        """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
+        yet: numpy's trig on their headings, then `box_corners`' arithmetic box by box (a few calls, as a
+        search needs a few hundred pairs)."""
+        objects, frames = np.ravel(objects), np.ravel(frames)
+        todo = ~self.computed[objects, frames]
+        if todo.any():
+            objects, frames = objects[todo], frames[todo]
+            headings = self.frame_boxes[frames, objects, 2]
+            angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
+            _corners_of_pairs(self.frame_boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
+                              self.computed)  # fmt: skip
+
+    def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
+        self.compute(objects, frames)
+        return self.corners[objects, frames]
+
+    def centroids_at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
+        return polygon_centroid(self.at(objects, frames))
+
+    def read_by(self, kernel):
+        """``kernel(corners, computed, missing)``, a search that reads corners only where ``computed`` and
+        sets in ``missing (O, F)`` each pair it reached without them (`first_box_contacts`,
+        `nearest_boxes`, which search again only what they left unknown): run until it misses none,
+        computing what it missed in between (twice at most where it marks all it could read after a miss,
+        as those do)."""
+        while True:
+            missing = np.zeros(self.computed.shape, dtype=bool)
+            result = kernel(self.corners, self.computed, missing)
+            if not missing.any():
+                return result
+            self.compute(*np.nonzero(missing))
 
 
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
@@ -150,37 +220,47 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     Objects as in `first_box_contacts`."""
     num_objects, num_frames = usable.shape
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
     extent = np.empty((num_objects, num_chunks, 4))
-    extent[..., :2], extent[..., 2:] = np.inf, -np.inf
+    grown = np.empty((num_frames, 4))  # one object's grown box per frame (empty where not usable)
     for o in range(num_objects):
+        for f in range(num_frames):
+            if usable[o, f]:
+                reach = radius[o, f] + ego_radius + 1e-3
+                grown[f, 0], grown[f, 1] = centres[o, f, 0] - reach, centres[o, f, 1] - reach
+                grown[f, 2], grown[f, 3] = centres[o, f, 0] + reach, centres[o, f, 1] + reach
+            else:
+                grown[f, :2], grown[f, 2:] = np.inf, -np.inf
         for c in range(num_chunks):
-            first = c * CONTACT_CHUNK + frame_offsets.min()
-            last = min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + frame_offsets.max()
-            for f in range(max(first, 0), min(last + 1, num_frames)):
-                if usable[o, f]:
-                    reach = radius[o, f] + ego_radius + 1e-3
-                    extent[o, c, 0] = min(extent[o, c, 0], centres[o, f, 0] - reach)
-                    extent[o, c, 1] = min(extent[o, c, 1], centres[o, f, 1] - reach)
-                    extent[o, c, 2] = max(extent[o, c, 2], centres[o, f, 0] + reach)
-                    extent[o, c, 3] = max(extent[o, c, 3], centres[o, f, 1] + reach)
+            first = max(c * CONTACT_CHUNK + low_offset, 0)
+            last = min(min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + high_offset, num_frames - 1)
+            low_x = low_y = np.inf
+            high_x = high_y = -np.inf
+            for f in range(first, last + 1):
+                low_x, low_y = min(low_x, grown[f, 0]), min(low_y, grown[f, 1])
+                high_x, high_y = max(high_x, grown[f, 2]), max(high_y, grown[f, 3])
+            extent[o, c, 0], extent[o, c, 1], extent[o, c, 2], extent[o, c, 3] = low_x, low_y, high_x, high_y
     return extent
 
 
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, centres, radius, usable, object_start, group, max_objects, extent,
+    corners, computed, missing, centres, radius, usable, object_start, group, extent, out,
 ):  # fmt: skip
-    """``(R, max_objects)``: for each row and object n of its scene, the first event ``t * D + d`` (-1:
-    none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r, t] *
-    offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t, d)
-    order and only steps where ``active[r, t]``.
+    """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
+    + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
+    t] * offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t,
+    d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
     ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
     ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
-    `contact_extents` for these T steps, frame offsets and ego radius. A pair is a contact when the
+    `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
+    ``computed (O, F)``: a pair the search reaches that is not is set in ``missing (O, F)``, and so is every
+    pair it could read after it for that object, whose result stays -2 (unknown; see `LazyCorners`,
+    which computes those and runs the search again for them). A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
     `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
@@ -188,11 +268,14 @@ def first_box_contacts(
     num_rows, num_steps = ego_centres.shape[:2]
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    out = np.full((num_rows, max_objects), -1, dtype=np.int64)
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
     for r in range(num_rows):
         g = group[r]
+        num_objects = object_start[g + 1] - object_start[g]
+        out[r, num_objects:] = -1
+        if not (out[r, :num_objects] == -2).any():
+            continue
         swept[:, :2], swept[:, 2:] = np.inf, -np.inf
         for t in range(num_steps):
             if active[r, t]:
@@ -202,9 +285,11 @@ def first_box_contacts(
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
                     swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
-        for n in range(object_start[g + 1] - object_start[g]):
+        for n in range(num_objects):
+            if out[r, n] != -2:
+                continue
             o = object_start[g] + n
-            found = -1
+            found, unknown = -1, False
             for c in range(num_chunks):
                 box = extent[o, c]
                 if (
@@ -227,6 +312,12 @@ def first_box_contacts(
                         reach = ego_radius + radius[o, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
+                        if not computed[o, f]:
+                            missing[o, f] = True
+                            unknown = True
+                            continue
+                        if unknown:
+                            continue
                         for v in range(4):
                             moved[v, 0] = ego_boxes[r, t, v, 0] + vx
                             moved[v, 1] = ego_boxes[r, t, v, 1] + vy
@@ -237,7 +328,7 @@ def first_box_contacts(
                         break
                 if found >= 0:
                     break
-            out[r, n] = found
+            out[r, n] = -2 if unknown else found
     return out
 
 
@@ -449,48 +540,115 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 
 
 @njit(cache=True)
+def centre_extents(centres, radius, usable):
+    """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
+    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes`."""
+    out = np.empty((len(usable), 5))
+    for o in range(len(usable)):
+        out[o, :2], out[o, 2:4], out[o, 4] = np.inf, -np.inf, 0.0
+        for f in range(usable.shape[1]):
+            if usable[o, f]:
+                out[o, 0], out[o, 2] = min(out[o, 0], centres[o, f, 0]), max(out[o, 2], centres[o, f, 0])
+                out[o, 1], out[o, 3] = min(out[o, 1], centres[o, f, 1]), max(out[o, 3], centres[o, f, 1])
+                out[o, 4] = max(out[o, 4], radius[o, f])
+    return out
+
+
+@njit(cache=True)
+def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[float, int]:
+    """The smallest squared distance between ``ego_centres (T, 2)`` and one object's usable ``centres (F,
+    2)`` at the same step, and its earliest step (inf, -1 where there is none)."""
+    closest, first = np.inf, -1
+    for t in range(num_steps):
+        if usable[t]:
+            dx, dy = centres[t, 0] - ego_centres[t, 0], centres[t, 1] - ego_centres[t, 1]
+            if dx * dx + dy * dy < closest:
+                closest, first = dx * dx + dy * dy, t
+    return closest, first
+
+
+@njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, centres, radius, usable, object_start, group
-):
+    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, extents,
+    object_start, group, distance, step, nearest,
+):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
-    ``corners (O, F, 4, 2)``, ``centres (O, F, 2)``, circumradii ``radius (O, F)``, ``usable (O, F)``, scene
-    g's are ``object_start[g]:object_start[g + 1]``). Returns the distance ``(R,)`` (inf where there is no
-    object), its step and object ``(R,)`` (the index in the scene; -1 there); of equal distances, the
-    earliest step and then the lowest object.
+    ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
+    ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
+    ``object_start[g]:object_start[g + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for
+    the rows whose step is -2 (the others are kept), returned: the distance (inf where there is no
+    object), its step and object (the index in the scene; -1 there); of equal distances, the earliest step
+    and then the lowest object. A row that reaches a pair whose corners are not computed sets it in
+    ``missing (O, F)``, and every pair it could read after it, and keeps step -2 (unknown; see
+    `LazyCorners`).
 
-    Per row, the pair with the closest centres is measured first; every other pair only where its centres
-    are within the best distance so far plus both circumradii (a multiply-add per pair) and its
-    `_separation_bound` (exact for boxes side by side along the line of their centres) is below that
-    distance, so a row costs about one squared centre distance per pair and a few exact distances."""
+    Per row, the pair with the closest centres is measured first (found object by object, nearest centre
+    box first, skipping each object whose box is farther than the closest centres so far); every other
+    pair only where its centres are within the best distance so far plus both circumradii (a multiply-add
+    per pair; per object first, from its closest centres and largest radius, which skips every far object
+    at once) and its `_separation_bound` (exact for boxes side by side along the line of their centres)
+    is below that distance, so a row costs a few squared centre distances per object and a few exact
+    distances. A pair is skipped only where it is surely farther (in floating point too: rounding is
+    monotone) than the best so far, so the order of the visits does not change the result."""
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
-    distance = np.full(num_rows, np.inf)
-    step = np.full(num_rows, -1, dtype=np.int64)
-    nearest = np.full(num_rows, -1, dtype=np.int64)
+    most = 0
+    for g in range(len(object_start) - 1):
+        most = max(most, object_start[g + 1] - object_start[g])
+    # per object: a lower bound of its squared centre distances over the horizon (exact once visited)
+    closest_by_object = np.empty(most)
     for r in range(num_rows):
+        if step[r] != -2:
+            continue
         base = object_start[group[r]]
         num_objects = object_start[group[r] + 1] - base
+        low_x, low_y = ego_centres[r, :, 0].min(), ego_centres[r, :, 1].min()
+        high_x, high_y = ego_centres[r, :, 0].max(), ego_centres[r, :, 1].max()
+        start, start_bound = -1, np.inf
+        for n in range(num_objects):
+            box = extents[base + n]
+            gap_x = max(box[0] - high_x, low_x - box[2], 0.0)
+            gap_y = max(box[1] - high_y, low_y - box[3], 0.0)
+            closest_by_object[n] = gap_x * gap_x + gap_y * gap_y
+            if closest_by_object[n] < start_bound:
+                start, start_bound = n, closest_by_object[n]
         closest, first_t, first_n = np.inf, -1, -1
-        for t in range(num_steps):
-            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-            for n in range(num_objects):
-                if usable[base + n, t]:
-                    dx, dy = centres[base + n, t, 0] - ex, centres[base + n, t, 1] - ey
-                    if dx * dx + dy * dy < closest:
-                        closest, first_t, first_n = dx * dx + dy * dy, t, n
+        for k in range(-1, num_objects if start >= 0 else -1):  # the nearest box first, then in order
+            n = start if k < 0 else k
+            if (k >= 0 and n == start) or closest_by_object[n] > closest:
+                continue
+            squared, t = _closest_centres(ego_centres[r], centres[base + n], usable[base + n], num_steps)
+            closest_by_object[n] = squared
+            if squared < closest or (squared == closest and (t, n) < (first_t, first_n)):
+                closest, first_t, first_n = squared, t, n
         if first_t < 0:
+            distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
-        best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
+        unknown = not computed[base + first_n, first_t]
+        if unknown:  # its distance is at most that of the centres, which lie in the boxes
+            missing[base + first_n, first_t] = True
+            best = np.sqrt(closest) + _REACH_SLACK
+        else:
+            best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
         best_t, best_n = first_t, first_n
-        for t in range(num_steps):
-            ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-            for n in range(num_objects):
+        for n in range(num_objects):
+            reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
+            if closest_by_object[n] > reach * reach:  # so is every step's below
+                continue
+            for t in range(num_steps):
                 if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue
+                ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
                 cx, cy = centres[base + n, t, 0], centres[base + n, t, 1]
                 reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
+                    continue
+                if not computed[base + n, t]:
+                    missing[base + n, t] = True
+                    unknown = True
+                    continue
+                if unknown:
                     continue
                 box = corners[base + n, t]
                 if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
@@ -498,7 +656,8 @@ def nearest_boxes(
                 d = rectangle_distance(ego_corners[r, t], box)
                 if d < best or (d == best and (t, n) < (best_t, best_n)):
                     best, best_t, best_n = d, t, n
-        distance[r], step[r], nearest[r] = best, best_t, best_n
+        if not unknown:
+            distance[r], step[r], nearest[r] = best, best_t, best_n
     return distance, step, nearest
 
 

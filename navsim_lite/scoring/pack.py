@@ -8,13 +8,15 @@ polygons as they are (queried scene by scene) and concatenates their centrelines
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import box_corners, contact_extents, polygon_centroid
+from navsim_lite.geometry.boxes import LazyCorners, centre_extents, contact_extents
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -41,8 +43,7 @@ class ScenePack:
     the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: np.ndarray  # (O, F, 4, 2) object corners
-    centroids: np.ndarray  # (O, F, 2) GEOS centroids of the object polygons
+    corners: LazyCorners  # (O, F, 4, 2) object corners, each computed where a metric first reads it
     centres: np.ndarray  # (O, F, 2)
     radius: np.ndarray  # (O, F) bounding-circle radius
     usable: np.ndarray  # (O, F) present and not a red-light token
@@ -75,6 +76,11 @@ class ScenePack:
                 self.centres, self.radius, self.usable, ego_radius, num_steps, frame_offsets
             )
         return cached
+
+    @cached_property
+    def centre_extents(self) -> np.ndarray:
+        """``(O, 5)`` `boxes.centre_extents` of the objects, which `nearest_boxes` prunes with."""
+        return centre_extents(self.centres, self.radius, self.usable)
 
     @cached_property
     def layer_masks(self) -> np.ndarray:
@@ -115,32 +121,35 @@ class ScenePack:
     def _objects(scenes: list[ScoringScene]) -> dict:
         """The object arrays of ``scenes``, concatenated object-major."""
         observations = [scene.observations for scene in scenes]
-        # (O, F, 6) in C order (concatenating the transposes would keep them frame-major), so that each
-        # column is a flat strided view for `box_corners`
-        boxes = np.ascontiguousarray(np.concatenate([obs.boxes.transpose(1, 0, 2) for obs in observations]))
+        counts = [len(obs.tokens) for obs in observations]
+        object_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        num_frames = observations[0].num_frames
+        centres = np.empty((object_start[-1], num_frames, 2))
+        radius = np.empty((object_start[-1], num_frames))
+        usable = np.empty((object_start[-1], num_frames), dtype=bool)
+        for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
+            parts = (centres[start:end], radius[start:end], usable[start:end])
+            _object_major(obs.boxes, obs.present, np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0, *parts)
         types = np.concatenate([obs.types for obs in observations])
-        red_light = np.array(
-            [RED_LIGHT_TOKEN in token for obs in observations for token in obs.tokens], dtype=bool
-        )
-        present = np.concatenate([obs.present.T for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         first_speed = np.concatenate([obs.first_speed() for obs in observations])
-        corners = box_corners(boxes[..., :2], boxes[..., 2], boxes[..., 3] / 2.0, boxes[..., 4] / 2.0)
-        centroids = polygon_centroid(corners)
-        counts = [len(obs.tokens) for obs in observations]
         return {
             "scenes": list(scenes),
-            "corners": corners,
-            "centroids": centroids,
-            "centres": np.ascontiguousarray(boxes[..., :2]),
-            "radius": np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0,
-            "usable": present & ~red_light[:, None],
+            # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
+            "corners": LazyCorners(
+                observations[0].boxes
+                if len(observations) == 1
+                else np.concatenate([obs.boxes for obs in observations], axis=1)
+            ),
+            "centres": centres,
+            "radius": radius,
+            "usable": usable,
             "is_agent": is_agent,
             "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
             "types": types,
-            "object_start": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            "object_start": object_start,
             "tokens": [obs.tokens for obs in observations],
-            "num_frames": observations[0].num_frames,
+            "num_frames": num_frames,
         }
 
     @staticmethod
@@ -171,6 +180,24 @@ class ScenePack:
             "is_intersection": masks[3],
             "centerlines": PackedPolylines([scene.centerline[:, :2]]),
         }
+
+
+@njit(cache=True)
+def _object_major(frame_boxes, present, red_light, centres, radius, usable):
+    """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
+    bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
+    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; in one
+    pass (numpy's transposing copies of the records, then the columns, cost several times more). hypot is
+    most of the pass, and an object's size rarely changes: it is taken again only where it does."""
+    for n in range(frame_boxes.shape[1]):
+        length = width = half_diagonal = np.nan
+        for f in range(frame_boxes.shape[0]):
+            usable[n, f] = present[f, n] and not red_light[n]
+            centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+            if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
+                length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
+                half_diagonal = math.hypot(length, width) / 2.0
+            radius[n, f] = half_diagonal
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:
