@@ -510,36 +510,37 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
             start[g * num_polygons + k + 1] = start[g * num_polygons + k] + size
     cell_classes = np.empty(start[-1], dtype=np.uint8)
     counts = np.zeros(total + 1, dtype=np.int64)
-    for g in range(num_groups):
-        for k in range(num_polygons):
-            flat = g * num_polygons + k
-            if start[flat + 1] == start[flat]:
-                continue
-            c0, c1, r0, r1 = _cell_range(bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g])
-            local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
-            _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], origin[g, 0] + c0 * cell,
-                       origin[g, 1] + r0 * cell, cell, local)  # fmt: skip
-            for row in range(r0, r1 + 1):
-                for col in range(c0, c1 + 1):
-                    if local[row - r0, col - c0] != _OUTSIDE:
-                        counts[base[g] + row * width[g] + col + 1] += 1
-    cell_start = np.cumsum(counts).astype(np.int32)  # half the bytes a batch joins
-    entries = np.empty(cell_start[-1], dtype=np.int32)
-    classes = np.empty(cell_start[-1], dtype=np.uint8)
-    cursor = cell_start[:-1].copy()
-    for g in range(num_groups):
-        for k in range(num_polygons):
-            flat = g * num_polygons + k
-            if start[flat + 1] == start[flat]:
-                continue
-            c0, c1, r0, r1 = _cell_range(bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g])
-            local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
-            for row in range(r0, r1 + 1):
-                for col in range(c0, c1 + 1):
-                    if local[row - r0, col - c0] != _OUTSIDE:
+    cell_start = cursor = np.zeros(1, dtype=np.int32)
+    entries = np.zeros(0, dtype=np.int32)
+    classes = np.zeros(0, dtype=np.uint8)
+    for sweep in range(2):  # classify the cells and count each cell's entries, then write them
+        if sweep == 1:
+            cell_start = np.cumsum(counts).astype(np.int32)
+            entries = np.empty(cell_start[-1], dtype=np.int32)
+            classes = np.empty(cell_start[-1], dtype=np.uint8)
+            cursor = cell_start[:-1].copy()
+        for g in range(num_groups):
+            for k in range(num_polygons):
+                flat = g * num_polygons + k
+                if start[flat + 1] == start[flat]:
+                    continue
+                c0, c1, r0, r1 = _cell_range(
+                    bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g]
+                )
+                local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
+                if sweep == 0:
+                    _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], origin[g, 0] + c0 * cell,
+                               origin[g, 1] + r0 * cell, cell, local)  # fmt: skip
+                for row in range(r0, r1 + 1):
+                    for col in range(c0, c1 + 1):
+                        if local[row - r0, col - c0] == _OUTSIDE:
+                            continue
                         c = base[g] + row * width[g] + col
-                        entries[cursor[c]], classes[cursor[c]] = k, local[row - r0, col - c0]
-                        cursor[c] += 1
+                        if sweep == 0:
+                            counts[c + 1] += 1
+                        else:
+                            entries[cursor[c]], classes[cursor[c]] = k, local[row - r0, col - c0]
+                            cursor[c] += 1
     return origin, width, height, base, cell_start, entries, classes, cell
 
 
