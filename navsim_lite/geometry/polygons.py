@@ -32,9 +32,9 @@ _RASTER_MIN_CELL_M = 0.05
 # building them costs more than the exact tests they save; measured on nuScenes maps).
 RASTER_MAX_CELLS = 1 << 16
 SCORER_RASTER_MIN_POINTS = 16384
-# m, cell of the scorer's candidate grid (`_build_grid`): 2 m cells leave a third fewer exact tests, but
-# four times the cells make a batch's joined grid cost more than they save
-GRID_CELL_M = 4.0
+# m, cell of the scorer's candidate grid (`_build_grid`): against 4 m cells, a quarter less time in the
+# ego-area pass for four times the cells (a few kB more per metric-cache entry)
+GRID_CELL_M = 2.0
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
