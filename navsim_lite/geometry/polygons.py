@@ -825,10 +825,11 @@ class SceneByScenePolygons:
         self.num_polygons = max(pack.num_polygons for pack in packs)
 
     def _scenes(self, group: np.ndarray):
-        """(scene, its rows, its pack) of each scene that ``group`` names."""
+        """(scene, its rows, its pack, the rows' group in that pack) of each scene that ``group`` names."""
         group = np.asarray(group, dtype=np.int64)
         for g in np.unique(group).tolist():
-            yield g, np.flatnonzero(group == g), self.packs[g]
+            rows = np.flatnonzero(group == g)
+            yield g, rows, self.packs[g], np.zeros(len(rows), dtype=np.int64)
 
     def contains(
         self, points: np.ndarray, group: np.ndarray, relevant: np.ndarray | None = None
@@ -836,19 +837,19 @@ class SceneByScenePolygons:
         """`PackedPolygons.contains`, False beyond each scene's polygons."""
         points = np.asarray(points, dtype=np.float64)
         out = np.zeros((*points.shape[:2], self.num_polygons), dtype=bool)
-        for _, rows, pack in self._scenes(group):
+        for _, rows, pack, own_group in self._scenes(group):
             mine = None
             if relevant is not None:
                 mine = (relevant if len(relevant) == 1 else relevant[rows])[..., : pack.num_polygons]
-            out[rows, :, : pack.num_polygons] = pack.contains(points[rows], np.zeros(len(rows)), mine)
+            out[rows, :, : pack.num_polygons] = pack.contains(points[rows], own_group, mine)
         return out
 
     def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
         """`PackedPolygons.area_flags`, ``masks (4, S, K)`` per scene."""
         out = np.empty((*np.shape(coords)[:2], 5), dtype=bool)
-        for g, rows, pack in self._scenes(group):
+        for g, rows, pack, own_group in self._scenes(group):
             scene_masks = masks[:, g : g + 1, : pack.num_polygons]
-            out[rows] = pack.area_flags(coords[rows], rear_axles[rows], np.zeros(len(rows)), scene_masks)
+            out[rows] = pack.area_flags(coords[rows], rear_axles[rows], own_group, scene_masks)
         return out
 
 
