@@ -50,17 +50,13 @@ def classify_collisions(
     """`CollisionType` per contact, all arrays of one shape ``(E,)``: ego speed, whether the object is
     stopped (static, or agent at <= 0.05 m/s at its first sighting), the angle of its centroid from the ego
     rear axle (NaN counts as not behind) and whether the ego front bumper segment touches it."""
-    behind = relative_angle > BEHIND_ANGLE
-    return np.select(
-        [ego_speed <= STOPPED_EGO_SPEED, track_stopped, behind, front_bumper_contact],
-        [
-            CollisionType.STOPPED_EGO_COLLISION,
-            CollisionType.STOPPED_TRACK_COLLISION,
-            CollisionType.ACTIVE_REAR_COLLISION,
-            CollisionType.ACTIVE_FRONT_COLLISION,
-        ],
-        CollisionType.ACTIVE_LATERAL_COLLISION,
-    )
+    kinds = np.full(np.shape(ego_speed), CollisionType.ACTIVE_LATERAL_COLLISION, dtype=np.int64)
+    # the checks from last to first, so that the first one that holds is the one left
+    kinds[front_bumper_contact] = CollisionType.ACTIVE_FRONT_COLLISION
+    kinds[relative_angle > BEHIND_ANGLE] = CollisionType.ACTIVE_REAR_COLLISION
+    kinds[track_stopped] = CollisionType.STOPPED_TRACK_COLLISION
+    kinds[ego_speed <= STOPPED_EGO_SPEED] = CollisionType.STOPPED_EGO_COLLISION
+    return kinds
 
 
 def at_fault(collision_type: np.ndarray, ego_in_multiple_lanes_or_off_road: np.ndarray) -> np.ndarray:
@@ -93,19 +89,21 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     coords = rows.coords
     first_step = rows.first_contacts(rows.num_steps)
     p_idx, n_idx = np.nonzero(first_step >= 0)
+    if not len(p_idx):  # no contact at all (most scenes): nothing counts
+        nothing = np.full(rows.num_rows, np.inf)
+        return MetricOutput(np.ones(rows.num_rows), [], {"time_to_at_fault_collision_s": nothing})
     t_idx = first_step[p_idx, n_idx]
+    o_idx = pack.object_index(row_scene[p_idx], n_idx)
+    corners = pack.corners.at(o_idx, t_idx)
+    angle = relative_angle(states[p_idx, t_idx, :3], polygon_centroid(corners))
+    front = segment_overlaps_convex(
+        coords[p_idx, t_idx, FRONT_LEFT], coords[p_idx, t_idx, FRONT_RIGHT], corners
+    )
+    kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
     collision_types = np.zeros(first_step.shape, dtype=np.int64)
     first_at_fault = np.zeros(first_step.shape, dtype=bool)
-    if len(p_idx):
-        o_idx = pack.object_index(row_scene[p_idx], n_idx)
-        corners = pack.corners.at(o_idx, t_idx)
-        angle = relative_angle(states[p_idx, t_idx, :3], polygon_centroid(corners))
-        front = segment_overlaps_convex(
-            coords[p_idx, t_idx, FRONT_LEFT], coords[p_idx, t_idx, FRONT_RIGHT], corners
-        )
-        kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
-        collision_types[p_idx, n_idx] = kinds
-        first_at_fault[p_idx, n_idx] = at_fault(kinds, rows.risky_area[p_idx, t_idx])
+    collision_types[p_idx, n_idx] = kinds
+    first_at_fault[p_idx, n_idx] = at_fault(kinds, rows.risky_area[p_idx, t_idx])
     nc, collision_step = no_at_fault_collisions(
         first_step, first_at_fault, pack.row_objects(pack.is_agent, row_scene, False)
     )

@@ -61,29 +61,30 @@ def time_to_collision_within_bound(
 
 def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
     """TTC ``(R,)``; details: the time of the first violation ``(R,)`` (inf where none)."""
-    states, pack, row_scene, speeds = rows.states, rows.pack, rows.row_scene, rows.speeds
+    states, pack, row_scene = rows.states, rows.pack, rows.row_scene
     last_step = rows.num_steps - 1 if rows.version == "v1" else min(rows.num_steps - 1, V2_LAST_STEP)
-    ttc_steps = np.arange(last_step + 1)
     offsets = np.array(PROJECTION_STEPS)
     if pack.num_frames < last_step + 1 + offsets[-1]:
         raise InputError(f"{pack.num_frames} observation frames, TTC needs {last_step + 1 + offsets[-1]}")
-    velocity = projection_velocity(states[:, ttc_steps], speeds[:, ttc_steps])  # (R, T', 2)
+    speeds = rows.speeds[:, : last_step + 1]
+    velocity = projection_velocity(states[:, : last_step + 1], speeds)  # (R, T', 2)
     d = len(offsets)
-    moving = speeds[:, ttc_steps] >= STOPPED_SPEED  # slower events are skipped without listing
+    moving = speeds >= STOPPED_SPEED  # slower events are skipped without listing
     first_flat = rows.first_contacts(
-        len(ttc_steps), velocity, projection_offsets(rows.interval_s), offsets, moving
+        last_step + 1, velocity, projection_offsets(rows.interval_s), offsets, moving
     )
-    first_violates = np.zeros(first_flat.shape, dtype=bool)
     p_idx, n_idx = np.nonzero(first_flat >= 0)
-    if len(p_idx):
-        t_idx = first_flat[p_idx, n_idx] // d
-        frame = t_idx + offsets[first_flat[p_idx, n_idx] % d]
-        angle = relative_angle(
-            states[p_idx, t_idx, :3],
-            pack.corners.centroids_at(pack.object_index(row_scene[p_idx], n_idx), frame),
-        )
-        risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
-        first_violates[p_idx, n_idx] = is_violation(angle, risky)
+    if not len(p_idx):  # no event at all: nothing violates
+        nothing = np.full(rows.num_rows, np.inf)
+        return MetricOutput(np.ones(rows.num_rows), [], {"time_to_ttc_infraction_s": nothing})
+    t_idx = first_flat[p_idx, n_idx] // d
+    frame = t_idx + offsets[first_flat[p_idx, n_idx] % d]
+    angle = relative_angle(
+        states[p_idx, t_idx, :3], pack.corners.centroids_at(pack.object_index(row_scene[p_idx], n_idx), frame)
+    )
+    risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
+    first_violates = np.zeros(first_flat.shape, dtype=bool)
+    first_violates[p_idx, n_idx] = is_violation(angle, risky)
     ttc, ttc_step = time_to_collision_within_bound(first_flat, first_violates, d)
     explanations = []
     for p, n in explained_pairs(first_violates, rows.explain):

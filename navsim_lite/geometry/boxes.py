@@ -129,16 +129,30 @@ class LazyCorners:
 
 
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
-    """Ego footprint ``(..., 5, 2)``: FL, RL, RR, FR and the box centre, from rear-axle poses ``(..., >=3)``."""
-    headings = poses[..., 2]
-    cos, sin = np.cos(headings), np.sin(headings)
-    coords = np.empty((*headings.shape, 5, 2), dtype=np.float64)
-    coords[..., CENTER, 0] = poses[..., 0] + vehicle.rear_axle_to_center * cos
-    coords[..., CENTER, 1] = poses[..., 1] + vehicle.rear_axle_to_center * sin
-    coords[..., :4, :] = box_corners(
-        coords[..., CENTER, :], headings, vehicle.half_length, vehicle.half_width, cos, sin
-    )
-    return coords
+    """Ego footprint ``(..., 5, 2)``: FL, RL, RR, FR and the box centre, from rear-axle poses ``(..., >=3)``.
+
+    numpy's trig on the headings and the lateral angles (heading + pi / 2, as `box_corners` takes it),
+    then `box_corners`' arithmetic pose by pose in one compiled pass (the vectorised form was a dozen
+    array operations on a few dozen poses)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    flat = poses.reshape(-1, poses.shape[-1])
+    angles = np.stack([flat[:, 2], flat[:, 2] + _HALF_PI])
+    coords = np.empty((len(flat), 5, 2), dtype=np.float64)
+    _ego_coords_from_trig(flat, np.cos(angles), np.sin(angles), vehicle.rear_axle_to_center,
+                          vehicle.half_length, vehicle.half_width, coords)  # fmt: skip
+    return coords.reshape(*poses.shape[:-1], 5, 2)
+
+
+@njit(cache=True)
+def _ego_coords_from_trig(poses, cos, sin, rear_axle_to_center, half_length, half_width, out):
+    """`ego_coords` of ``poses (N, >=3)`` into ``out (N, 5, 2)``, given numpy's ``cos`` and ``sin`` ``(2,
+    N)`` of the headings (row 0) and the lateral angles (row 1): the centre is the rear axle moved along
+    the heading, then the corners around it."""
+    for i in range(len(poses)):
+        out[i, CENTER, 0] = poses[i, 0] + rear_axle_to_center * cos[0, i]
+        out[i, CENTER, 1] = poses[i, 1] + rear_axle_to_center * sin[0, i]
+        _corners_into(out[i], out[i, CENTER, 0], out[i, CENTER, 1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
+                      half_length, half_width)  # fmt: skip
 
 
 def _project(polygon: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -333,14 +347,47 @@ def first_box_contacts(
 
 
 def segment_overlaps_convex(p0: np.ndarray, p1: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Whether segments ``p0 -> p1`` ``(..., 2)`` touch convex polygons ``(..., V, 2)``."""
-    segment = np.stack([p0, p1], axis=-2)
-    direction = p1 - p0
-    normal = np.stack([-direction[..., 1], direction[..., 0]], axis=-1)[..., None, :]
-    axes = np.concatenate([normal, direction[..., None, :], _edge_normals(polygon)], axis=-2)
-    s_min, s_max = _project(segment, axes)
-    g_min, g_max = _project(polygon, axes)
-    return ~((s_max < g_min) | (g_max < s_min)).any(axis=-1)
+    """Whether segments ``p0 -> p1`` ``(..., 2)`` touch convex polygons ``(..., V, 2)`` (finite coordinates):
+    no separating axis among the segment's normal and direction and the polygon's edge normals."""
+    p0, p1, polygon = (np.asarray(a, dtype=np.float64) for a in (p0, p1, polygon))
+    shape = np.broadcast_shapes(p0.shape[:-1], p1.shape[:-1], polygon.shape[:-2])
+    out = np.empty(shape, dtype=bool)
+    _segments_touch_convex(
+        np.broadcast_to(p0, (*shape, 2)).reshape(-1, 2),
+        np.broadcast_to(p1, (*shape, 2)).reshape(-1, 2),
+        np.broadcast_to(polygon, (*shape, *polygon.shape[-2:])).reshape(-1, *polygon.shape[-2:]),
+        out.reshape(-1),
+    )
+    return out
+
+
+@njit(cache=True)
+def _segments_touch_convex(p0, p1, polygons, out):
+    """`segment_overlaps_convex` of ``p0, p1 (M, 2)`` and ``polygons (M, V, 2)`` into ``out (M,)``; each
+    projection is ``x * axis_x + y * axis_y``, as numpy's ``einsum`` over the two coordinates rounds it."""
+    num_vertices = polygons.shape[1]
+    for m in range(len(out)):
+        x0, y0, x1, y1 = p0[m, 0], p0[m, 1], p1[m, 0], p1[m, 1]
+        dx, dy = x1 - x0, y1 - y0
+        touching = True
+        for a in range(num_vertices + 2):
+            if a == 0:
+                axis_x, axis_y = -dy, dx
+            elif a == 1:
+                axis_x, axis_y = dx, dy
+            else:
+                e, following = a - 2, (a - 1) % num_vertices
+                axis_x = -(polygons[m, following, 1] - polygons[m, e, 1])
+                axis_y = polygons[m, following, 0] - polygons[m, e, 0]
+            s0, s1 = x0 * axis_x + y0 * axis_y, x1 * axis_x + y1 * axis_y
+            low = high = polygons[m, 0, 0] * axis_x + polygons[m, 0, 1] * axis_y
+            for v in range(1, num_vertices):
+                g = polygons[m, v, 0] * axis_x + polygons[m, v, 1] * axis_y
+                low, high = min(low, g), max(high, g)
+            if max(s0, s1) < low or high < min(s0, s1):
+                touching = False
+                break
+        out[m] = touching
 
 
 def polygon_centroid(polygon: np.ndarray) -> np.ndarray:

@@ -54,10 +54,11 @@ def _strictly_inside(px: float, py: float, edges, edge_ids, first: int, count: i
         # straddling implies ay != by, so the division is safe
         if (ay > py) != (by > py) and px < ax + (py - ay) * (bx - ax) / (by - ay):
             inside = not inside
+        # on the edge: its box first (cheap comparisons that almost always fail), then collinearity
         if (
-            (bx - ax) * (py - ay) - (by - ay) * (px - ax) == 0
+            min(ay, by) <= py <= max(ay, by)
             and min(ax, bx) <= px <= max(ax, bx)
-            and min(ay, by) <= py <= max(ay, by)
+            and (bx - ax) * (py - ay) - (by - ay) * (px - ax) == 0
         ):
             return False
     return inside

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, vectorize
 
 # Two angle wraps, each as a numpy function and its compiled scalar twin (same expression, tested):
 # nuPlan's ``principal_value`` (a modulo, result in [-pi, pi)), whose twins agree bit for bit, and NAVSIM's
@@ -70,8 +70,10 @@ def rotate_vectors(vectors: np.ndarray, angle: np.ndarray | float) -> np.ndarray
     return out
 
 
-def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Dekker's exact product: ``a * b = p + e``."""
+@njit(cache=True)
+def _fused_multiply_add_scalar(a: float, b: float, c: float) -> float:
+    """``a * b + c`` rounded once (an FMA), emulated: Dekker's exact product ``a * b = p + e``, then
+    Knuth's two-sum of ``p + c``."""
     p = a * b
     split = 134217729.0  # 2**27 + 1
     t = split * a
@@ -81,16 +83,30 @@ def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     b_hi = t - (t - b)
     b_lo = b - b_hi
     e = ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
-    return p, e
-
-
-def fused_multiply_add(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``a * b + c`` rounded once (an FMA), emulated with error-free transformations."""
-    p, e = _two_product(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     s = p + c
     z = s - p
     t = (p - (s - z)) + (c - z)
     return s + (t + e)
+
+
+@vectorize(["float64(float64, float64, float64)"], cache=True)
+def fused_multiply_add(a, b, c):
+    """``a * b + c`` rounded once (an FMA), emulated with error-free transformations; elementwise."""
+    return _fused_multiply_add_scalar(a, b, c)
+
+
+@njit(cache=True, error_model="numpy")
+def _heading_cosine_scalar(pose_x, pose_y, cos, sin, point_x, point_y):
+    dx, dy = point_x - pose_x, point_y - pose_y
+    norm = np.sqrt(_fused_multiply_add_scalar(dy, dy, dx * dx))
+    return _fused_multiply_add_scalar(sin, dy / norm, cos * (dx / norm))
+
+
+@vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)
+def _heading_cosine(pose_x, pose_y, cos, sin, point_x, point_y):
+    """The dot product of the heading ``(cos, sin)`` with the unit vector from the pose to the point (NaN
+    where they coincide); elementwise."""
+    return _heading_cosine_scalar(pose_x, pose_y, cos, sin, point_x, point_y)
 
 
 def relative_angle(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -99,11 +115,12 @@ def relative_angle(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     dot product past 1 (then the point is neither ahead nor behind). ``poses (..., >=3)``, ``points (..., 2)``.
 
     NAVSIM computes the norm and the dot product with ``np.dot`` on 2-vectors, which OpenBLAS evaluates
-    with fused multiply-adds; the same rounding is reproduced here elementwise."""
-    dx = points[..., 0] - poses[..., 0]
-    dy = points[..., 1] - poses[..., 1]
-    norm = np.sqrt(fused_multiply_add(dy, dy, dx * dx))
+    with fused multiply-adds; the same rounding is reproduced here elementwise (numpy's trig, the
+    arithmetic between it compiled)."""
+    poses = np.asarray(poses, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    headings = poses[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ux, uy = dx / norm, dy / norm
-        dot = fused_multiply_add(np.sin(poses[..., 2]), uy, np.cos(poses[..., 2]) * ux)
+        dot = _heading_cosine(poses[..., 0], poses[..., 1], np.cos(headings), np.sin(headings), points[..., 0],
+                              points[..., 1])  # fmt: skip
         return np.arccos(dot)

@@ -24,6 +24,18 @@ def test_collision_classification_order():
                               CT.ACTIVE_LATERAL_COLLISION]  # fmt: skip
 
 
+@pytest.mark.parametrize("conditions", range(16))
+def test_collision_classification_takes_the_first_check_that_holds(conditions):
+    stopped_ego, stopped_track, behind, front = (bool(conditions >> bit & 1) for bit in range(4))
+    kinds = nc.classify_collisions(
+        np.array([0.0 if stopped_ego else 5.0]), np.array([stopped_track]),
+        np.array([np.pi if behind else 0.5]), np.array([front]),
+    )  # fmt: skip
+    order = [(stopped_ego, CT.STOPPED_EGO_COLLISION), (stopped_track, CT.STOPPED_TRACK_COLLISION),
+             (behind, CT.ACTIVE_REAR_COLLISION), (front, CT.ACTIVE_FRONT_COLLISION)]  # fmt: skip
+    assert kinds.tolist() == [next((kind for holds, kind in order if holds), CT.ACTIVE_LATERAL_COLLISION)]
+
+
 def test_at_fault_rules():
     kinds = np.array([CT.STOPPED_EGO_COLLISION, CT.ACTIVE_REAR_COLLISION, CT.ACTIVE_FRONT_COLLISION,
                       CT.STOPPED_TRACK_COLLISION, CT.ACTIVE_LATERAL_COLLISION, CT.ACTIVE_LATERAL_COLLISION])  # fmt: skip

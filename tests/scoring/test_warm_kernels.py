@@ -4,8 +4,10 @@ random inputs (the scores' parity with NAVSIM rests on the numpy forms' rounding
 import numpy as np
 import pytest
 
-from navsim_lite.geometry.se2 import normalize_angle
+from navsim_lite.geometry.boxes import box_corners, ego_coords, segment_overlaps_convex
+from navsim_lite.geometry.se2 import fused_multiply_add, normalize_angle, relative_angle
 from navsim_lite.metrics import comfort, ddc
+from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.simulation import lqr, trajectory
 from navsim_lite.simulation.profiles import PROFILES
 from navsim_lite.simulation.state import NUM_STATES, StateIndex
@@ -186,3 +188,95 @@ def test_comfort_signals_equal_the_numpy_form(windows, num):
     within = (signals > comfort._LOW[:, None, None]) & (signals < comfort._HIGH[:, None, None])
     assert np.array_equal(checks, within.all(axis=-1).T)
     assert num < 300 or (checks.any() and not checks.all())
+
+
+def _numpy_fma(a, b, c):
+    """The emulated FMA as numpy wrote it: Dekker's product, then the two-sum."""
+    p = a * b
+    t = 134217729.0 * a
+    a_hi = t - (t - a)
+    a_lo = a - a_hi
+    t = 134217729.0 * b
+    b_hi = t - (t - b)
+    b_lo = b - b_hi
+    e = ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
+    s = p + c
+    z = s - p
+    return s + (((p - (s - z)) + (c - z)) + e)
+
+
+def test_relative_angle_rounds_as_the_numpy_form():
+    rng = np.random.default_rng(11)
+    num = 200_000
+    headings = rng.uniform(-7, 7, num)
+    poses = np.stack([rng.uniform(-1e6, 1e6, num), rng.uniform(-1e6, 1e6, num), headings], axis=1)
+    points = poses[:, :2] + rng.normal(size=(num, 2)) * 10 ** rng.uniform(-8, 3, (num, 1))
+    points[:500] = poses[:500, :2]  # coincident: NaN
+    ahead = rng.uniform(1, 50, (2000, 1)) * np.stack(
+        [np.cos(headings[500:2500]), np.sin(headings[500:2500])], 1
+    )
+    points[500:2500] = poses[500:2500, :2] + ahead  # exactly ahead: the dot product rounds past 1 at times
+    dx, dy = points[:, 0] - poses[:, 0], points[:, 1] - poses[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        norm = np.sqrt(_numpy_fma(dy, dy, dx * dx))
+        expected = np.arccos(_numpy_fma(np.sin(headings), dy / norm, np.cos(headings) * (dx / norm)))
+    angles = relative_angle(poses, points)
+    assert angles.tobytes() == expected.tobytes()
+    assert np.isnan(angles[:500]).all() and np.isnan(angles[500:2500]).any()
+    a, b, c = rng.normal(size=(3, num)) * 10 ** rng.uniform(-5, 5, (3, num))
+    assert fused_multiply_add(a, b, c).tobytes() == _numpy_fma(a, b, c).tobytes()
+
+
+def _numpy_segment_overlaps_convex(p0, p1, polygon):
+    """Separating axes as numpy wrote them: segment normal and direction, polygon edge normals, projections
+    with ``einsum``."""
+    direction = p1 - p0
+    normal = np.stack([-direction[..., 1], direction[..., 0]], axis=-1)[..., None, :]
+    edges = np.roll(polygon, -1, axis=-2) - polygon
+    axes = np.concatenate(
+        [normal, direction[..., None, :], np.stack([-edges[..., 1], edges[..., 0]], axis=-1)], axis=-2
+    )
+    segment = np.einsum("...vk,...ak->...av", np.stack([p0, p1], axis=-2), axes)
+    shape = np.einsum("...vk,...ak->...av", polygon, axes)
+    return ~((segment.max(-1) < shape.min(-1)) | (shape.max(-1) < segment.min(-1))).any(axis=-1)
+
+
+def test_segment_overlaps_convex_as_the_numpy_form():
+    rng = np.random.default_rng(12)
+    num = 100_000
+    boxes = box_corners(rng.uniform(-5, 5, (num, 2)), rng.uniform(-4, 4, num), rng.uniform(0.5, 3, num), 1.0)
+    p0 = rng.uniform(-8, 8, (num, 2))
+    p1 = p0 + rng.normal(size=(num, 2)) * 2
+    # exact ties: axis-aligned integer squares and integer segments touching their sides or corners
+    centres = rng.integers(-4, 4, (num, 2)).astype(float)
+    squares = centres[:, None] + np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    q0 = centres + np.stack([rng.choice([-1.0, 1.0], num), rng.integers(-3, 3, num)], axis=1)
+    q1 = q0 + rng.integers(-2, 3, (num, 2))
+    for a, b, polygon in ((p0, p1, boxes), (q0, q1, squares)):
+        touching = segment_overlaps_convex(a, b, polygon)
+        assert np.array_equal(touching, _numpy_segment_overlaps_convex(a, b, polygon))
+        assert 0.05 < touching.mean() < 0.95
+    assert segment_overlaps_convex(p0[0], p1[0], boxes[0]).shape == ()
+
+
+def test_ego_coords_round_as_the_numpy_form():
+    rng = np.random.default_rng(13)
+    poses = np.concatenate([rng.normal(size=(50, 41, 3)) * 50, rng.uniform(-1e6, 1e6, (50, 41, 3))])
+    vehicle = PACIFICA
+    headings = poses[..., 2]
+    cos, sin = np.cos(headings), np.sin(headings)
+    centre = np.stack(
+        [
+            poses[..., 0] + vehicle.rear_axle_to_center * cos,
+            poses[..., 1] + vehicle.rear_axle_to_center * sin,
+        ],
+        axis=-1,
+    )
+    expected = np.concatenate(
+        [box_corners(centre, headings, vehicle.half_length, vehicle.half_width), centre[..., None, :]],
+        axis=-2,
+    )
+    states = np.zeros((100, 41, NUM_STATES))
+    states[..., :3] = poses
+    assert ego_coords(states, vehicle).tobytes() == expected.tobytes()  # strided poses, as the scorer passes
+    assert ego_coords(poses[3, 7], vehicle).tobytes() == expected[3, 7].tobytes()
