@@ -188,6 +188,9 @@ class ProposalRows:
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""
         s = self.row_scene[row]
-        return str(self.pack.tokens[s][obj]), TrackType(
-            int(self.pack.types[self.pack.object_index(s, obj)])
-        ).name
+        return str(self.pack.tokens[s][obj]), _TYPE_NAMES[
+            int(self.pack.types[self.pack.object_start[s] + obj])
+        ]
+
+
+_TYPE_NAMES = {int(kind): kind.name for kind in TrackType}  # a lookup, not an enum call per explanation
