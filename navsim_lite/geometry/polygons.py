@@ -35,6 +35,11 @@ SCORER_RASTER_MIN_POINTS = 16384
 # m, cell of the scorer's candidate grid (`_build_grid`): against 4 m cells, a quarter less time in the
 # ego-area pass for four times the cells (a few kB more per metric-cache entry)
 GRID_CELL_M = 2.0
+# A cell near a polygon's boundary also says which of its 4 x 4 sub-cells are wholly inside (bits 0-15 of its
+# entry's ``fine`` word, sub-cell 4 * row + col) and which the boundary passes near (bits 16-31): only points
+# in those take the exact test (a quarter to a half of the exact tests of 2 m cells on our scenes, for 4
+# bytes per entry).
+GRID_SUBDIVISIONS = 4
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
@@ -474,7 +479,8 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
     listing the polygons that may hold a point of it, with what the cell is for each (CSR:
     ``entries[cell_start[c]:cell_start[c + 1]]`` and ``classes`` beside them, cell c = ``base[g] + row *
     width[g] + col``): _INSIDE where the whole cell is strictly inside the polygon, _UNKNOWN where its
-    boundary passes near the cell (`_rasterise`); a cell wholly outside does not list it. A point strictly
+    boundary passes near the cell (`_rasterise`), with the classes of its sub-cells in ``fine`` (see
+    `GRID_SUBDIVISIONS`; 0 for _INSIDE entries); a cell wholly outside does not list it. A point strictly
     inside a polygon's box lies in a cell of its box, since the cell index is a monotone function of the
     coordinates. ``edges`` and the flat ``edge_start``, ``edge_count``, ``swap`` are the polygons' (in
     their band frames, `PackedPolygons`)."""
@@ -514,11 +520,14 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
     cell_start = cursor = np.zeros(1, dtype=np.int32)
     entries = np.zeros(0, dtype=np.int32)
     classes = np.zeros(0, dtype=np.uint8)
+    fine = np.zeros(0, dtype=np.uint32)
+    sub = GRID_SUBDIVISIONS
     for sweep in range(2):  # classify the cells and count each cell's entries, then write them
         if sweep == 1:
             cell_start = np.cumsum(counts).astype(np.int32)
             entries = np.empty(cell_start[-1], dtype=np.int32)
             classes = np.empty(cell_start[-1], dtype=np.uint8)
+            fine = np.zeros(cell_start[-1], dtype=np.uint32)
             cursor = cell_start[:-1].copy()
         for g in range(num_groups):
             for k in range(num_polygons):
@@ -529,20 +538,34 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
                     bounds[g, k], origin[g, 0], origin[g, 1], cell, width[g], height[g]
                 )
                 local = cell_classes[start[flat] : start[flat + 1]].reshape(r1 - r0 + 1, c1 - c0 + 1)
+                local_x, local_y = origin[g, 0] + c0 * cell, origin[g, 1] + r0 * cell
                 if sweep == 0:
-                    _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], origin[g, 0] + c0 * cell,
-                               origin[g, 1] + r0 * cell, cell, local)  # fmt: skip
+                    _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y, cell,
+                               local)  # fmt: skip
+                elif (local == _UNKNOWN).any():
+                    sub_classes = np.empty((local.shape[0] * sub, local.shape[1] * sub), dtype=np.uint8)
+                    _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y,
+                               cell / sub, sub_classes)  # fmt: skip
                 for row in range(r0, r1 + 1):
                     for col in range(c0, c1 + 1):
-                        if local[row - r0, col - c0] == _OUTSIDE:
+                        found = local[row - r0, col - c0]
+                        if found == _OUTSIDE:
                             continue
                         c = base[g] + row * width[g] + col
                         if sweep == 0:
                             counts[c + 1] += 1
-                        else:
-                            entries[cursor[c]], classes[cursor[c]] = k, local[row - r0, col - c0]
-                            cursor[c] += 1
-    return origin, width, height, base, cell_start, entries, classes, cell
+                            continue
+                        entries[cursor[c]], classes[cursor[c]] = k, found
+                        if found == _UNKNOWN:
+                            word = 0
+                            for j in range(sub):
+                                for i in range(sub):
+                                    bit = 1 << (j * sub + i)
+                                    part = sub_classes[(row - r0) * sub + j, (col - c0) * sub + i]
+                                    word |= bit if part == _INSIDE else bit << 16 if part == _UNKNOWN else 0
+                            fine[cursor[c]] = word
+                        cursor[c] += 1
+    return origin, width, height, base, cell_start, entries, classes, fine, cell
 
 
 @njit(cache=True)
@@ -559,7 +582,10 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
     out in the loop (not a helper taking the array tuples), which compiles to far faster code."""
     num_rows, num_steps = coords.shape[:2]
     num_polygons = bounds.shape[1]
-    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, entry_classes, grid_cell = grid
+    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, entry_classes, fine, grid_cell = (
+        grid
+    )
+    sub = GRID_SUBDIVISIONS
     classes, raster_origin, raster_cell, raster_width, raster_height, raster_start = rasters
     swap = bands[0]
     out = np.zeros((num_rows, num_steps, 5), dtype=np.bool_)
@@ -580,6 +606,13 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                 if not (0 <= col < grid_width[g] and 0 <= row < grid_height[g]):
                     continue
                 cell = grid_base[g] + int(row) * grid_width[g] + int(col)
+                # the point's sub-cell (clamped: with a cell that is not a power of two the two floors may
+                # disagree by a rounding, and each sub-cell's class holds a margin beyond it)
+                sub_col = min(max(int(np.floor((px - grid_origin[g, 0]) / (grid_cell / sub))) - sub * int(col), 0),
+                              sub - 1)  # fmt: skip
+                sub_row = min(max(int(np.floor((py - grid_origin[g, 1]) / (grid_cell / sub))) - sub * int(row), 0),
+                              sub - 1)  # fmt: skip
+                sub_bit = np.uint32(1) << np.uint32(sub_row * sub + sub_col)
                 on_drivable = False
                 for e in range(cell_start[cell], cell_start[cell + 1]):
                     k = entries[e]
@@ -591,7 +624,11 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                         wanted = masks[3, g, k] and not rear_in_intersection
                     if not wanted:
                         continue
-                    found = entry_classes[e]  # _INSIDE: the whole cell is; else test the point
+                    found = entry_classes[e]  # _INSIDE: the whole cell is; else its sub-cell may say
+                    if found == _UNKNOWN and not (fine[e] >> np.uint32(16)) & sub_bit:
+                        if not fine[e] & sub_bit:
+                            continue  # the sub-cell is wholly outside
+                        found = _INSIDE
                     if found == _UNKNOWN:
                         if not (
                             bounds[g, k, 0] < px < bounds[g, k, 2] and bounds[g, k, 1] < py < bounds[g, k, 3]
@@ -769,7 +806,7 @@ class PackedPolygons:
             ))  # fmt: skip
         return grid[1]
 
-    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "classes", "cell")
+    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "classes", "fine", "cell")
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What this single-group pack holds (and its grid, where built) as named arrays, for storing, but
