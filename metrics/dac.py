@@ -1,7 +1,7 @@
 """DAC: drivable area compliance (multiplier, {0, 1}; pdm-score.md §3.2).
 
-Shapes: ego-area flags ``(R, T, 3)``; the explanation tests the corners of one step against the row's
-scene's drivable polygons (`ProposalRows.corners_off_drivable`)."""
+Shapes: ego-area flags ``(R, T, 3)``; the explanation names the corners of the first step off the
+drivable area that lie in no drivable polygon (`ProposalRows.corners_off_drivable`)."""
 
 from __future__ import annotations
 

@@ -570,10 +570,11 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
 
 @njit(cache=True)
 def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, use_raster):
-    """``(R, T, 5)`` per step of each row, from strict containment in the polygons of its group: multiple
+    """``(R, T, 9)`` per step of each row, from strict containment in the polygons of its group: multiple
     lanes (more than one lane polygon holds a corner and none holds all four), non-drivable area (a corner
     in no drivable polygon), oncoming traffic (the centre in no on-route lane polygon), centre in an
-    intersection, rear axle in an intersection. ``coords (R, T, 5, 2)``: corners FL, RL, RR, FR and
+    intersection, rear axle in an intersection, then corners FL, RL, RR and FR each in no drivable polygon
+    (what DAC's explanations name). ``coords (R, T, 5, 2)``: corners FL, RL, RR, FR and
     centre; ``rear_axles (R, T, 2)``; ``masks (4, G, K)``: lane, drivable, on-route, intersection;
     ``bounds (G, K, 4)``; ``grid``: `_build_grid` of the polygons that any flag reads.
 
@@ -588,7 +589,8 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
     sub = GRID_SUBDIVISIONS
     classes, raster_origin, raster_cell, raster_width, raster_height, raster_start = rasters
     swap = bands[0]
-    out = np.zeros((num_rows, num_steps, 5), dtype=np.bool_)
+    out = np.zeros((num_rows, num_steps, 9), dtype=np.bool_)
+    out[:, :, 5:] = True  # a corner off the grid is in no polygon
     lane_ids = np.empty(4 * num_polygons + 1, dtype=np.int64)  # lanes holding some corner, and how many
     lane_corners = np.empty(4 * num_polygons + 1, dtype=np.int64)
     for r in range(num_rows):
@@ -662,7 +664,9 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                         in_intersection |= masks[3, g, k]
                     else:
                         rear_in_intersection = True
-                corners_on_drivable += on_drivable
+                if point < 4:
+                    corners_on_drivable += on_drivable
+                    out[r, t, 5 + point] = not on_drivable
             holds_all = False
             for i in range(num_lanes):
                 holds_all |= lane_corners[i] == 4
@@ -784,7 +788,7 @@ class PackedPolygons:
         return _contains_grouped(points, group, np.ascontiguousarray(relevant), self.bounds, self.band_arrays)
 
     def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
-        """`_area_flags` of ego footprints ``coords (R, T, 5, 2)`` and ``rear_axles (R, T, 2)``, row r in
+        """`_area_flags` ``(R, T, 9)`` of ego footprints ``coords (R, T, 5, 2)`` and ``rear_axles (R, T, 2)``, row r in
         group ``group[r]``; ``masks (4, G, K)``: lane, drivable, on-route and intersection polygons."""
         coords = np.ascontiguousarray(coords, dtype=np.float64)
         masks = np.ascontiguousarray(masks)
@@ -884,7 +888,7 @@ class SceneByScenePolygons:
 
     def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
         """`PackedPolygons.area_flags`, ``masks (4, S, K)`` per scene."""
-        out = np.empty((*np.shape(coords)[:2], 5), dtype=bool)
+        out = np.empty((*np.shape(coords)[:2], 9), dtype=bool)
         for g, rows, pack, own_group in self._scenes(group):
             scene_masks = masks[:, g : g + 1, : pack.num_polygons]
             out[rows] = pack.area_flags(coords[rows], rear_axles[rows], own_group, scene_masks)

@@ -11,7 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from navsim_lite.geometry.boxes import ego_coords, first_box_contacts, nearest_boxes
-from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA, outside_corners
+from navsim_lite.metrics.ego_area import MULTIPLE_LANES, NON_DRIVABLE_AREA
 from navsim_lite.scene.tracks import TrackType
 from navsim_lite.scene.vehicle import VehicleParameters
 from navsim_lite.scoring.pack import ScenePack
@@ -101,13 +101,8 @@ class ProposalRows:
 
     def corners_off_drivable(self, row: int, step: int) -> np.ndarray:
         """``(4,)`` which ego corners (FL, RL, RR, FR) of ``row`` at ``step`` lie in no drivable polygon of
-        its scene (DAC's explanations): the strict containment of those four points in the drivable
-        polygons only."""
-        scene = self.row_scene[row : row + 1]
-        is_drivable = self.pack.is_drivable[scene]
-        corners = np.ascontiguousarray(self.ego_boxes[row : row + 1, step])  # (1, 4, 2)
-        inside = self.pack.polygons.contains(corners, scene, is_drivable[:, None, :])  # (1, 4, K)
-        return outside_corners(inside[:, None], is_drivable)[0, 0]
+        its scene (DAC's explanations), from the compiled containment pass (`area_flags`)."""
+        return self.area_flags[row, step, 5:]
 
     @cached_property
     def in_polygons(self) -> np.ndarray:
@@ -116,8 +111,9 @@ class ProposalRows:
 
     @cached_property
     def area_flags(self) -> np.ndarray:
-        """``(R, T, 5)``: the three ego-area flags (`metrics.ego_area`), centre in an intersection, rear
-        axle in an intersection, straight from the compiled containment pass (`PackedPolygons.area_flags`)."""
+        """``(R, T, 9)``: the three ego-area flags (`metrics.ego_area`), centre in an intersection, rear
+        axle in an intersection, and each corner (FL, RL, RR, FR) in no drivable polygon, straight from the
+        compiled containment pass (`PackedPolygons.area_flags`)."""
         pack = self.pack
         return pack.polygons.area_flags(self.coords, self.states[..., :2], self.row_scene, pack.layer_masks)
 

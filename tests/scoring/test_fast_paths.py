@@ -26,7 +26,7 @@ from navsim_lite.geometry.polygons import (
     SceneByScenePolygons,
     strict_contains_exact,
 )
-from navsim_lite.metrics.ego_area import ego_area_flags
+from navsim_lite.metrics.ego_area import ego_area_flags, outside_corners
 from navsim_lite.scene.map import Polygon
 
 UTM = np.array([664_210.123, 3_997_345.678])
@@ -192,7 +192,8 @@ def _dense_flags(pack, coords, rear_axles, group, masks):
     areas = ego_area_flags(inside[:, :, :5], lane, drivable, route)
     centre = (inside[:, :, 4] & intersection[:, None]).any(axis=-1)
     rear = (inside[:, :, 5] & intersection[:, None]).any(axis=-1)
-    return np.concatenate([areas, centre[..., None], rear[..., None]], axis=-1)
+    corners_off = outside_corners(inside[:, :, :5], drivable)
+    return np.concatenate([areas, centre[..., None], rear[..., None], corners_off], axis=-1)
 
 
 def _footprints(polygons, rng, rows, steps):
@@ -221,14 +222,14 @@ def test_area_flags_equal_the_dense_definition(rows):
         masks[1, g, 4:count] = True  # and the diamond, where there is one
         masks[2, g, 1:3] = True  # two lanes on the route
         masks[3, g, 4:count] = True  # the diamond is an intersection
-    flags_seen = np.zeros(5, dtype=bool)
+    flags_seen = np.zeros(9, dtype=bool)
     for g, polygons in enumerate(groups):
         coords, rear = _footprints(polygons, rng, rows, 41)
         group = np.full(rows, g)
         fast = pack.area_flags(coords, rear, group, masks)
         assert np.array_equal(fast, _dense_flags(pack, coords, rear, group, masks))
         flags_seen |= fast.any(axis=(0, 1)) & ~fast.all(axis=(0, 1))
-    assert flags_seen[:3].all()  # the flags vary, so the comparison means something
+    assert flags_seen[:3].all() and flags_seen[5:].all()  # the flags vary, so the comparison means something
 
 
 def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
