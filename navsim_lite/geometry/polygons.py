@@ -788,8 +788,9 @@ class PackedPolygons:
         return _contains_grouped(points, group, np.ascontiguousarray(relevant), self.bounds, self.band_arrays)
 
     def area_flags(self, coords: np.ndarray, rear_axles: np.ndarray, group: np.ndarray, masks: np.ndarray):
-        """`_area_flags` ``(R, T, 9)`` of ego footprints ``coords (R, T, 5, 2)`` and ``rear_axles (R, T, 2)``, row r in
-        group ``group[r]``; ``masks (4, G, K)``: lane, drivable, on-route and intersection polygons."""
+        """`_area_flags` ``(R, T, 9)`` of ego footprints ``coords (R, T, 5, 2)`` and ``rear_axles (R, T,
+        2)``, row r in group ``group[r]``; ``masks (4, G, K)``: lane, drivable, on-route and intersection
+        polygons."""
         coords = np.ascontiguousarray(coords, dtype=np.float64)
         masks = np.ascontiguousarray(masks)
         rasters, use_raster = self._rasters_for(coords.shape[0] * coords.shape[1] * 6)
@@ -802,7 +803,8 @@ class PackedPolygons:
         """`_build_grid` of the polygons that `area_flags` reads under ``masks (4, G, K)``, cached for the
         last masks asked for."""
         grid = getattr(self, "_grid", None)
-        if grid is None or not np.array_equal(grid[0], masks):
+        # compared as bytes: np.array_equal costs a few microseconds, a tenth of a scene's ego-area pass
+        if grid is None or grid[0].shape != masks.shape or grid[0].tobytes() != masks.tobytes():
             relevant = masks[0] | masks[1] | masks[3]
             grid = self._grid = (np.array(masks), _build_grid(
                 self.bounds, relevant, GRID_CELL_M, self.edges, self.edge_start.reshape(-1),
@@ -867,8 +869,15 @@ class SceneByScenePolygons:
         self.num_polygons = max(pack.num_polygons for pack in packs)
 
     def _scenes(self, group: np.ndarray):
-        """(scene, its rows, its pack, the rows' group in that pack) of each scene that ``group`` names."""
+        """(scene, its rows, its pack, the rows' group in that pack) of each scene that ``group`` names; the
+        rows are a slice where each scene's rows are one run (as a batch of scenes lays them out)."""
         group = np.asarray(group, dtype=np.int64)
+        starts = [0, *(np.flatnonzero(group[1:] != group[:-1]) + 1).tolist(), len(group)]
+        runs = group[starts[:-1]].tolist() if len(group) else []
+        if len(set(runs)) == len(runs):
+            for g, start, end in zip(runs, starts[:-1], starts[1:], strict=True):
+                yield g, slice(start, end), self.packs[g], np.zeros(end - start, dtype=np.int64)
+            return
         for g in np.unique(group).tolist():
             rows = np.flatnonzero(group == g)
             yield g, rows, self.packs[g], np.zeros(len(rows), dtype=np.int64)

@@ -155,8 +155,8 @@ def test_grid_lists_every_polygon_that_may_hold_a_point_of_the_cell(offset):
 
 
 def test_scene_by_scene_queries_equal_those_of_the_joined_pack():
-    """A batch's polygons queried scene by scene (rows of the scenes interleaved, scenes with different
-    polygon counts) answer as one pack holding all the scenes."""
+    """A batch's polygons queried scene by scene (scenes with different polygon counts; rows of the scenes
+    interleaved, and in runs as a batch lays them out) answer as one pack holding all the scenes."""
     groups = [_polygons(UTM), _polygons(np.zeros(2))[:4], _polygons(UTM + 50.0)[1:]]
     joined = PackedPolygons(groups)
     by_scene = SceneByScenePolygons([PackedPolygons([polygons]) for polygons in groups])
@@ -164,23 +164,20 @@ def test_scene_by_scene_queries_equal_those_of_the_joined_pack():
     masks = np.zeros((4, len(groups), joined.num_polygons), dtype=bool)
     for g, polygons in enumerate(groups):
         masks[:, g, : len(polygons)] = rng.random((4, len(polygons))) < 0.7
-    footprints = [_footprints(polygons, rng, 2, 41) for polygons in groups]
-    group = np.array([2, 0, 1, 0, 2, 1])
-    coords = np.concatenate(
-        [footprints[g][0][i : i + 1] for i, g in zip([0, 0, 0, 1, 1, 1], group, strict=True)]
-    )
-    rear = np.concatenate(
-        [footprints[g][1][i : i + 1] for i, g in zip([0, 0, 0, 1, 1, 1], group, strict=True)]
-    )
-    flags = by_scene.area_flags(coords, rear, group, masks)
-    assert np.array_equal(flags, joined.area_flags(coords, rear, group, masks))
-    assert flags.any() and not flags.all()
-    points = coords.reshape(len(group), -1, 2)
-    relevant = rng.random((len(group), 5, joined.num_polygons)) < 0.8
-    inside = by_scene.contains(points, group, relevant)
-    assert np.array_equal(inside, joined.contains(points, group, relevant))
-    assert np.array_equal(by_scene.contains(points, group), joined.contains(points, group))
-    assert inside.any()
+    footprints = [_footprints(polygons, rng, 3, 41) for polygons in groups]
+    for group, row in (([2, 0, 1, 0, 2, 1], [0, 0, 0, 1, 1, 1]), ([1, 1, 1, 2, 0, 0], [0, 1, 2, 0, 0, 1])):
+        group = np.array(group)
+        coords = np.concatenate([footprints[g][0][i : i + 1] for i, g in zip(row, group, strict=True)])
+        rear = np.concatenate([footprints[g][1][i : i + 1] for i, g in zip(row, group, strict=True)])
+        flags = by_scene.area_flags(coords, rear, group, masks)
+        assert np.array_equal(flags, joined.area_flags(coords, rear, group, masks))
+        assert flags.any() and not flags.all()
+        points = coords.reshape(len(group), -1, 2)
+        relevant = rng.random((len(group), 5, joined.num_polygons)) < 0.8
+        inside = by_scene.contains(points, group, relevant)
+        assert np.array_equal(inside, joined.contains(points, group, relevant))
+        assert np.array_equal(by_scene.contains(points, group), joined.contains(points, group))
+        assert inside.any()
 
 
 def _dense_flags(pack, coords, rear_axles, group, masks):
