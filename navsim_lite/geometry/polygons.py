@@ -35,12 +35,17 @@ SCORER_RASTER_MIN_POINTS = 16384
 # m, cell of the scorer's candidate grid (`_build_grid`): against 4 m cells, a quarter less time in the
 # ego-area pass for four times the cells (a few kB more per metric-cache entry)
 GRID_CELL_M = 2.0
-# A cell near a polygon's boundary also says which of its 4 x 4 sub-cells are wholly inside (bits 0-15 of its
-# entry's ``fine`` word, sub-cell 4 * row + col) and which the boundary passes near (bits 16-31): only points
-# in those take the exact test (a quarter to a half of the exact tests of 2 m cells on our scenes, for 4
-# bytes per entry).
+# A cell near a polygon's boundary also says which of its 4 x 4 sub-cells are wholly inside and which the
+# boundary passes near: only points in those take the exact test (a quarter to a half of the exact tests
+# of 2 m cells on our scenes). Each (cell, polygon) entry of the grid is one int64 word (`_grid_word`).
 GRID_SUBDIVISIONS = 4
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
+# The word of a grid entry: sub-cells wholly inside (bits 0-15, sub-cell 4 * row + col; all 16 for a cell
+# wholly inside), sub-cells near the boundary (bits 16-31), the polygon's roles (bit 32 + `MAP_MASKS`
+# index: lane, drivable, on-route, intersection) and its index (bits 40-62): what the ego-area pass reads
+# of an entry, in one load.
+_NEAR_SHIFT, _ROLE_SHIFT, _POLYGON_SHIFT = 16, 32, 40
+_ALL_SUB_CELLS = (1 << 16) - 1
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
 
 
@@ -474,17 +479,18 @@ def _cell_range(bounds, origin_x, origin_y, cell, width, height):
 
 
 @njit(cache=True)
-def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
-    """Per group a uniform grid over the bounding boxes of its ``relevant (G, K)`` polygons, each cell
-    listing the polygons that may hold a point of it, with what the cell is for each (CSR:
-    ``entries[cell_start[c]:cell_start[c + 1]]`` and ``classes`` beside them, cell c = ``base[g] + row *
-    width[g] + col``): _INSIDE where the whole cell is strictly inside the polygon, _UNKNOWN where its
-    boundary passes near the cell (`_rasterise`), with the classes of its sub-cells in ``fine`` (see
-    `GRID_SUBDIVISIONS`; 0 for _INSIDE entries); a cell wholly outside does not list it. A point strictly
-    inside a polygon's box lies in a cell of its box, since the cell index is a monotone function of the
+def _build_grid(bounds, masks, cell, edges, edge_start, edge_count, swap):
+    """Per group a uniform grid over the bounding boxes of the polygons that the ego-area flags read under
+    ``masks (4, G, K)`` (lane, drivable, on-route, intersection), each cell listing the polygons that may
+    hold a point of it (CSR: ``words[cell_start[c]:cell_start[c + 1]]``, cell c = ``base[g] + row *
+    width[g] + col``), one word each (`_NEAR_SHIFT`): which of the cell's sub-cells are strictly inside the
+    polygon and which its boundary passes near (`_rasterise` of the cell, then of its sub-cells where the
+    boundary passes near the cell); a cell wholly outside does not list it. A point strictly inside a
+    polygon's box lies in a cell of its box, since the cell index is a monotone function of the
     coordinates. ``edges`` and the flat ``edge_start``, ``edge_count``, ``swap`` are the polygons' (in
     their band frames, `PackedPolygons`)."""
-    num_groups, num_polygons = relevant.shape
+    num_groups, num_polygons = masks.shape[1:]
+    relevant = masks[0] | masks[1] | masks[3]
     origin = np.zeros((num_groups, 2))
     width = np.zeros(num_groups, dtype=np.int64)
     height = np.zeros(num_groups, dtype=np.int64)
@@ -518,16 +524,12 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
     cell_classes = np.empty(start[-1], dtype=np.uint8)
     counts = np.zeros(total + 1, dtype=np.int64)
     cell_start = cursor = np.zeros(1, dtype=np.int32)
-    entries = np.zeros(0, dtype=np.int32)
-    classes = np.zeros(0, dtype=np.uint8)
-    fine = np.zeros(0, dtype=np.uint32)
+    words = np.zeros(0, dtype=np.int64)
     sub = GRID_SUBDIVISIONS
     for sweep in range(2):  # classify the cells and count each cell's entries, then write them
         if sweep == 1:
             cell_start = np.cumsum(counts).astype(np.int32)
-            entries = np.empty(cell_start[-1], dtype=np.int32)
-            classes = np.empty(cell_start[-1], dtype=np.uint8)
-            fine = np.zeros(cell_start[-1], dtype=np.uint32)
+            words = np.empty(cell_start[-1], dtype=np.int64)
             cursor = cell_start[:-1].copy()
         for g in range(num_groups):
             for k in range(num_polygons):
@@ -546,6 +548,9 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
                     sub_classes = np.empty((local.shape[0] * sub, local.shape[1] * sub), dtype=np.uint8)
                     _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y,
                                cell / sub, sub_classes)  # fmt: skip
+                polygon = k << _POLYGON_SHIFT
+                for role in range(4):
+                    polygon |= int(masks[role, g, k]) << (_ROLE_SHIFT + role)
                 for row in range(r0, r1 + 1):
                     for col in range(c0, c1 + 1):
                         found = local[row - r0, col - c0]
@@ -555,37 +560,36 @@ def _build_grid(bounds, relevant, cell, edges, edge_start, edge_count, swap):
                         if sweep == 0:
                             counts[c + 1] += 1
                             continue
-                        entries[cursor[c]], classes[cursor[c]] = k, found
+                        word = polygon | _ALL_SUB_CELLS
                         if found == _UNKNOWN:
-                            word = 0
+                            word = polygon
                             for j in range(sub):
                                 for i in range(sub):
-                                    bit = 1 << (j * sub + i)
                                     part = sub_classes[(row - r0) * sub + j, (col - c0) * sub + i]
-                                    word |= bit if part == _INSIDE else bit << 16 if part == _UNKNOWN else 0
-                            fine[cursor[c]] = word
+                                    if part == _INSIDE:
+                                        word |= 1 << (j * sub + i)
+                                    elif part == _UNKNOWN:
+                                        word |= 1 << (_NEAR_SHIFT + j * sub + i)
+                        words[cursor[c]] = word
                         cursor[c] += 1
-    return origin, width, height, base, cell_start, entries, classes, fine, cell
+    return origin, width, height, base, cell_start, words, cell
 
 
 @njit(cache=True)
-def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, use_raster):
+def _area_flags(coords, rear_axles, group, bounds, bands, grid, rasters, use_raster):
     """``(R, T, 9)`` per step of each row, from strict containment in the polygons of its group: multiple
     lanes (more than one lane polygon holds a corner and none holds all four), non-drivable area (a corner
     in no drivable polygon), oncoming traffic (the centre in no on-route lane polygon), centre in an
     intersection, rear axle in an intersection, then corners FL, RL, RR and FR each in no drivable polygon
-    (what DAC's explanations name). ``coords (R, T, 5, 2)``: corners FL, RL, RR, FR and
-    centre; ``rear_axles (R, T, 2)``; ``masks (4, G, K)``: lane, drivable, on-route, intersection;
-    ``bounds (G, K, 4)``; ``grid``: `_build_grid` of the polygons that any flag reads.
+    (what DAC's explanations name). ``coords (R, T, 5, 2)``: corners FL, RL, RR, FR and centre;
+    ``rear_axles (R, T, 2)``; ``bounds (G, K, 4)``; ``grid``: `_build_grid` under the layer masks.
 
     Each point is tested only against the polygons its grid cell lists, and only where a flag reads the
-    answer: bounding box, raster (where ``use_raster``), exact test for the rest. The test is written
-    out in the loop (not a helper taking the array tuples), which compiles to far faster code."""
+    answer: its sub-cell's class, then for a sub-cell near the boundary the bounding box, the raster (where
+    ``use_raster``) and the exact test."""
     num_rows, num_steps = coords.shape[:2]
     num_polygons = bounds.shape[1]
-    grid_origin, grid_width, grid_height, grid_base, cell_start, entries, entry_classes, fine, grid_cell = (
-        grid
-    )
+    grid_origin, grid_width, grid_height, grid_base, cell_start, words, grid_cell = grid
     sub = GRID_SUBDIVISIONS
     classes, raster_origin, raster_cell, raster_width, raster_height, raster_start = rasters
     swap = bands[0]
@@ -614,29 +618,30 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                               sub - 1)  # fmt: skip
                 sub_row = min(max(int(np.floor((py - grid_origin[g, 1]) / (grid_cell / sub))) - sub * int(row), 0),
                               sub - 1)  # fmt: skip
-                sub_bit = np.uint32(1) << np.uint32(sub_row * sub + sub_col)
+                sub_bit = 1 << (sub_row * sub + sub_col)
                 on_drivable = False
                 for e in range(cell_start[cell], cell_start[cell + 1]):
-                    k = entries[e]
+                    word = words[e]
+                    is_lane = (word >> _ROLE_SHIFT) & 1 != 0
+                    is_drivable = (word >> (_ROLE_SHIFT + 1)) & 1 != 0
+                    is_route = (word >> (_ROLE_SHIFT + 2)) & 1 != 0
+                    is_intersection = (word >> (_ROLE_SHIFT + 3)) & 1 != 0
                     if point < 4:
-                        wanted = masks[0, g, k] or (masks[1, g, k] and not on_drivable)
+                        wanted = is_lane or (is_drivable and not on_drivable)
                     elif point == 4:
-                        wanted = (masks[2, g, k] and not on_route) or (masks[3, g, k] and not in_intersection)
+                        wanted = (is_route and not on_route) or (is_intersection and not in_intersection)
                     else:
-                        wanted = masks[3, g, k] and not rear_in_intersection
+                        wanted = is_intersection and not rear_in_intersection
                     if not wanted:
                         continue
-                    found = entry_classes[e]  # _INSIDE: the whole cell is; else its sub-cell may say
-                    if found == _UNKNOWN and not (fine[e] >> np.uint32(16)) & sub_bit:
-                        if not fine[e] & sub_bit:
-                            continue  # the sub-cell is wholly outside
-                        found = _INSIDE
-                    if found == _UNKNOWN:
+                    k = word >> _POLYGON_SHIFT
+                    if (word >> _NEAR_SHIFT) & sub_bit:  # near the boundary: box, raster, exact test
                         if not (
                             bounds[g, k, 0] < px < bounds[g, k, 2] and bounds[g, k, 1] < py < bounds[g, k, 3]
                         ):
                             continue
                         flat = g * num_polygons + k
+                        found = _UNKNOWN
                         if use_raster:
                             qx, qy = (py, px) if swap[flat] else (px, py)
                             raster_col = int((qx - raster_origin[flat, 0]) / raster_cell[flat])
@@ -649,9 +654,11 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                             found == _UNKNOWN and not _inside_banded(px, py, flat, bands)
                         ):
                             continue
+                    elif not word & sub_bit:
+                        continue  # the sub-cell is wholly outside
                     if point < 4:
-                        on_drivable |= masks[1, g, k]
-                        if masks[0, g, k]:
+                        on_drivable |= is_drivable
+                        if is_lane:
                             seen = 0
                             while seen < num_lanes and lane_ids[seen] != k:
                                 seen += 1
@@ -660,8 +667,8 @@ def _area_flags(coords, rear_axles, group, bounds, masks, bands, grid, rasters, 
                                 num_lanes += 1
                             lane_corners[seen] += 1
                     elif point == 4:
-                        on_route |= masks[2, g, k]
-                        in_intersection |= masks[3, g, k]
+                        on_route |= is_route
+                        in_intersection |= is_intersection
                     else:
                         rear_in_intersection = True
                 if point < 4:
@@ -796,7 +803,7 @@ class PackedPolygons:
         rasters, use_raster = self._rasters_for(coords.shape[0] * coords.shape[1] * 6)
         return _area_flags(
             coords, np.ascontiguousarray(rear_axles, dtype=np.float64), np.asarray(group, dtype=np.int64),
-            self.bounds, masks, self.band_arrays, self.grid(masks), rasters, use_raster,
+            self.bounds, self.band_arrays, self.grid(masks), rasters, use_raster,
         )  # fmt: skip
 
     def grid(self, masks: np.ndarray) -> tuple:
@@ -805,14 +812,13 @@ class PackedPolygons:
         grid = getattr(self, "_grid", None)
         # compared as bytes: np.array_equal costs a few microseconds, a tenth of a scene's ego-area pass
         if grid is None or grid[0].shape != masks.shape or grid[0].tobytes() != masks.tobytes():
-            relevant = masks[0] | masks[1] | masks[3]
             grid = self._grid = (np.array(masks), _build_grid(
-                self.bounds, relevant, GRID_CELL_M, self.edges, self.edge_start.reshape(-1),
+                self.bounds, masks, GRID_CELL_M, self.edges, self.edge_start.reshape(-1),
                 self.edge_count.reshape(-1), self.swap.reshape(-1),
             ))  # fmt: skip
         return grid[1]
 
-    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "entries", "classes", "fine", "cell")
+    _GRID_PARTS = ("origin", "width", "height", "base", "cell_start", "words", "cell")
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What this single-group pack holds (and its grid, where built) as named arrays, for storing, but

@@ -17,9 +17,12 @@ from navsim_lite.geometry.boxes import (
     rectangles_overlap,
 )
 from navsim_lite.geometry.polygons import (
+    _ALL_SUB_CELLS,
     _INSIDE,
+    _NEAR_SHIFT,
     _OUTSIDE,
-    _UNKNOWN,
+    _POLYGON_SHIFT,
+    _ROLE_SHIFT,
     GRID_SUBDIVISIONS,
     SCORER_RASTER_MIN_POINTS,
     PackedPolygons,
@@ -100,12 +103,16 @@ def _all_masks(pack):
 
 @pytest.mark.parametrize("offset", [np.zeros(2), UTM], ids=["local", "utm"])
 def test_grid_lists_every_polygon_that_may_hold_a_point_of_the_cell(offset):
-    """A cell lists a polygon unless the polygon holds no point of it, and says _INSIDE only where the
-    exact test finds every point of it inside; a near-boundary cell's sub-cells say inside or outside only
-    where the exact test agrees: so area flags may trust those and skip an unlisted polygon."""
+    """A cell lists a polygon, with its roles, unless the polygon holds no point of it; its sub-cells say
+    inside or outside only where the exact test agrees: so area flags may trust those and skip an unlisted
+    polygon."""
     polygons = _polygons(offset)
     pack = PackedPolygons([polygons])
-    origin, width, height, base, cell_start, entries, classes, fine, cell = pack.grid(_all_masks(pack))
+    masks = np.random.default_rng(2).random((4, 1, pack.num_polygons)) < 0.5
+    masks[1] = True  # every polygon relevant
+    origin, width, height, base, cell_start, words, cell = pack.grid(masks)
+    roles = np.stack([words >> (_ROLE_SHIFT + role) & 1 for role in range(4)]).astype(bool)
+    assert np.array_equal(roles, masks[:, 0, words >> _POLYGON_SHIFT])
     points = _hard_points(polygons, np.random.default_rng(1), 40_000)
     col = np.floor((points[:, 0] - origin[0, 0]) / cell).astype(np.int64)
     row = np.floor((points[:, 1] - origin[0, 1]) / cell).astype(np.int64)
@@ -115,42 +122,34 @@ def test_grid_lists_every_polygon_that_may_hold_a_point_of_the_cell(offset):
     sub_bit = 1 << (sub * sub_row + sub_col)
     on_grid = (col >= 0) & (col < width[0]) & (row >= 0) & (row < height[0])
     cells = base[0] + row * width[0] + col
-    counts = {
-        _INSIDE: 0,
-        _UNKNOWN: 0,
-        "unlisted inside box": 0,
-        "sub inside": 0,
-        "sub outside": 0,
-        "sub near": 0,
-    }
+    counts = dict.fromkeys(["whole cell inside", "unlisted inside box", "inside", "outside", "near"], 0)
     for k, polygon in enumerate(polygons):
         exact = strict_contains_exact(_edges(polygon), points)
-        found = np.full(len(points), -1)
-        word = np.zeros(len(points), dtype=np.int64)
+        word = np.full(len(points), -1)
         for i in np.flatnonzero(on_grid):
-            listed = np.flatnonzero(entries[cell_start[cells[i]] : cell_start[cells[i] + 1]] == k)
+            mine = words[cell_start[cells[i]] : cell_start[cells[i] + 1]]
+            listed = np.flatnonzero((mine >> _POLYGON_SHIFT) == k)
+            assert len(listed) <= 1
             if len(listed):
-                found[i] = classes[cell_start[cells[i]] + listed[0]]
-                word[i] = fine[cell_start[cells[i]] + listed[0]]
-        assert not (exact & (found == -1)).any(), f"polygon {k}: a point inside, its cell does not list it"
-        assert not (~exact & (found == _INSIDE)).any(), f"polygon {k}: a cell says inside, a point is not"
-        assert set(np.unique(found[found >= 0])) <= {_INSIDE, _UNKNOWN}
-        near = found == _UNKNOWN
-        sub_inside, sub_near = near & (word & sub_bit != 0), near & (word >> 16 & sub_bit != 0)
-        sub_outside = near & ~sub_inside & ~sub_near
-        assert not (sub_inside & sub_near).any()
-        assert not (~exact & sub_inside).any(), f"polygon {k}: a sub-cell says inside, a point is not"
-        assert not (exact & sub_outside).any(), f"polygon {k}: a sub-cell says outside, a point is inside"
+                word[i] = mine[listed[0]]
+        listed = word >= 0
+        assert not (exact & ~listed).any(), f"polygon {k}: a point inside, its cell does not list it"
+        inside = listed & ((word & sub_bit) != 0)
+        near = listed & ((word >> _NEAR_SHIFT & sub_bit) != 0)
+        outside = listed & ~inside & ~near
+        assert not (inside & near).any()
+        assert not (~exact & inside).any(), f"polygon {k}: a sub-cell says inside, a point is not"
+        assert not (exact & outside).any(), f"polygon {k}: a sub-cell says outside, a point is inside"
         min_x, min_y, max_x, max_y = pack.bounds[0, k]
         in_box = (
             (points[:, 0] > min_x) & (points[:, 0] < max_x) & (points[:, 1] > min_y) & (points[:, 1] < max_y)
         )
-        counts[_INSIDE] += np.count_nonzero(found == _INSIDE)
-        counts[_UNKNOWN] += np.count_nonzero(near)
-        counts["unlisted inside box"] += np.count_nonzero(in_box & (found == -1))
-        counts["sub inside"] += np.count_nonzero(sub_inside)
-        counts["sub outside"] += np.count_nonzero(sub_outside)
-        counts["sub near"] += np.count_nonzero(sub_near)
+        whole = ((word & _ALL_SUB_CELLS) == _ALL_SUB_CELLS) & ((word >> _NEAR_SHIFT & _ALL_SUB_CELLS) == 0)
+        counts["whole cell inside"] += np.count_nonzero(listed & whole)
+        counts["unlisted inside box"] += np.count_nonzero(in_box & ~listed)
+        counts["inside"] += np.count_nonzero(inside)
+        counts["outside"] += np.count_nonzero(outside)
+        counts["near"] += np.count_nonzero(near)
     assert all(count > 1000 for count in counts.values()), counts  # each kind of answer is exercised
 
 
