@@ -41,6 +41,9 @@ class CollisionType(IntEnum):
     ACTIVE_LATERAL_COLLISION = 4
 
 
+_COLLISION_NAMES = tuple(kind.name for kind in sorted(CollisionType))  # by value: a lookup, not an enum call
+
+
 def classify_collisions(
     ego_speed: np.ndarray,
     track_stopped: np.ndarray,
@@ -110,7 +113,7 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     explanations = []
     for p, n in explained_pairs(first_at_fault & (first_step >= 0), rows.explain):
         step = int(first_step[p, n])
-        kind = CollisionType(collision_types[p, n]).name
+        kind = _COLLISION_NAMES[collision_types[p, n]]
         token, type_name = rows.describe(p, n)
         at = seconds(step, rows.interval_s)
         explanations.append((p, Explanation(

@@ -92,7 +92,7 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
         token, type_name = rows.describe(p, n)
         at = seconds(step, rows.interval_s)
         explanations.append((p, Explanation(
-            NAME, step, at, f"{type_name} {token} within {offsets[delta] / 10:.1f} s of the ego projected from {at} s",
+            NAME, step, at, f"{type_name} {token} within {PROJECTION_STEPS[delta] / 10:.1f} s of the ego projected from {at} s",
             token=token, object_type=type_name,
         )))  # fmt: skip
     return MetricOutput(ttc, explanations, {"time_to_ttc_infraction_s": ttc_step * rows.interval_s})
