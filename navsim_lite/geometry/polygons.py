@@ -402,11 +402,13 @@ def _build_rasters(edges, edge_start, edge_count, swap, bounds, max_cells, min_c
 
 
 @njit(cache=True)
-def _rasterise(edges, first_edge, num_edges, flip, origin_x, origin_y, size, grid):
+def _rasterise(edges, first_edge, num_edges, flip, origin_x, origin_y, size, grid, coarse=None, factor=0):
     """Classify the cells of ``grid (rows, cols)`` (cell (j, i) spans ``origin + (i, j) * size`` to
     ``origin + (i + 1, j + 1) * size``) against the polygon whose edges are ``edges[first_edge:first_edge +
     num_edges]`` (read with x and y exchanged where ``flip``): _UNKNOWN where an edge passes within a
-    thousandth of a cell, else the crossing parity of the cell centre (_INSIDE or _OUTSIDE)."""
+    thousandth of a cell, else the crossing parity of the cell centre (_INSIDE or _OUTSIDE). With a
+    ``coarse`` grid whose cells are ``factor`` x ``factor`` of these, only the cells of its _UNKNOWN cells
+    are classified (the sub-cells of `_build_grid`; the others are left as they were)."""
     rows, cols = grid.shape
     first, second = (1, 0) if flip else (0, 1)
     # Scanline parity at the cell centres: the crossings of each row's centre line, found edge by edge over
@@ -441,11 +443,18 @@ def _rasterise(edges, first_edge, num_edges, flip, origin_x, origin_y, size, gri
                 b -= 1
             ordered[b + 1] = value
         left = 0  # crossings at or left of the cell centre
-        for i in range(cols):
-            cx = (i + 0.5) * size
-            while left < m and ordered[left] <= cx:
-                left += 1
-            grid[j, i] = _INSIDE if (m - left) % 2 == 1 else _OUTSIDE
+        block = factor if factor else cols  # the columns of one coarse cell (of all, without one)
+        coarse_row = j // block
+        for coarse_col in range((cols + block - 1) // block):
+            # (two tests: numba compiles the call without a coarse grid apart only for a bare `is not None`)
+            if coarse is not None:  # noqa: SIM102
+                if coarse[coarse_row, coarse_col] != _UNKNOWN:
+                    continue
+            for i in range(coarse_col * block, min((coarse_col + 1) * block, cols)):
+                cx = (i + 0.5) * size
+                while left < m and ordered[left] <= cx:
+                    left += 1
+                grid[j, i] = _INSIDE if (m - left) % 2 == 1 else _OUTSIDE
     margin = size * 1e-3
     for w in range(first_edge, first_edge + num_edges):
         ax, ay = edges[w, 0, first] - origin_x, edges[w, 0, second] - origin_y
@@ -464,7 +473,8 @@ def _rasterise(edges, first_edge, num_edges, flip, origin_x, origin_y, size, gri
                 x0, x1 = max(min(x0, x1), low_x), min(max(x0, x1), high_x)
             first_col = max(int(np.floor((x0 - margin) / size)), 0)
             last_col = min(int(np.floor((x1 + margin) / size)), cols - 1)
-            grid[j, first_col : last_col + 1] = _UNKNOWN
+            for i in range(first_col, last_col + 1):  # a loop: a slice assignment costs more per row
+                grid[j, i] = _UNKNOWN
 
 
 @njit(cache=True)
@@ -547,7 +557,7 @@ def _build_grid(bounds, masks, cell, edges, edge_start, edge_count, swap):
                 elif (local == _UNKNOWN).any():
                     sub_classes = np.empty((local.shape[0] * sub, local.shape[1] * sub), dtype=np.uint8)
                     _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y,
-                               cell / sub, sub_classes)  # fmt: skip
+                               cell / sub, sub_classes, local, sub)  # fmt: skip
                 polygon = k << _POLYGON_SHIFT
                 for role in range(4):
                     polygon |= int(masks[role, g, k]) << (_ROLE_SHIFT + role)
