@@ -261,7 +261,7 @@ def score_scenes(
     plan_sets, valid, reasons, row_scene, reference_rows = [], [], [], [], []
     for s, (scene, plans) in enumerate(zip(scenes, agent_plans_local, strict=True)):
         plans, plan_valid, plan_reasons = validate_plans(plans, f"scene {scene.name}: plan")
-        plan_sets.append(np.where(plan_valid[:, None, None], plans, 0.0))
+        plan_sets.append(plans if plan_valid.all() else np.where(plan_valid[:, None, None], plans, 0.0))
         reference_rows.append(len(row_scene))
         valid.extend([True, *plan_valid])
         reasons.extend([None, *plan_reasons])
@@ -270,7 +270,8 @@ def score_scenes(
     reference_rows = np.array(reference_rows)
     is_agent_row = np.ones(len(row_scene), dtype=bool)
     is_agent_row[reference_rows] = False
-    origins = np.stack([scene.ego_rear_axle for scene in scenes])[row_scene]
+    rear_axles = np.stack([scene.ego_rear_axle for scene in scenes])
+    origins = rear_axles[row_scene]
     stamps = np.array([scene.timestamp_us for scene in scenes], dtype=np.int64)[row_scene]
     references = np.empty((len(row_scene), NUM_REFERENCE_POSES, 3))
     if len({p.shape[1:] for p in plan_sets}) == 1 and len({np.shape(r) for r in reference_poses_global}) == 1:
@@ -297,7 +298,11 @@ def score_scenes(
             references[start + 1 : start + 1 + len(plans)] = plan_to_reference(
                 scene.ego_rear_axle, plans, interval_s, scene.timestamp_us, profile
             )
-    initial = np.stack([scene_initial_state(scene) for scene in scenes])[row_scene]
+    initial = initial_state_array(
+        rear_axles,
+        np.stack([scene.ego_velocity for scene in scenes]),
+        np.stack([scene.ego_acceleration for scene in scenes]),
+    )[row_scene]
     states = simulate(initial, references, profile)
     pack = ScenePack.build(scenes)
     result = score_rows(

@@ -38,17 +38,14 @@ STATE_FIELDS = (
 
 
 def initial_state_array(rear_axle, velocity, acceleration) -> np.ndarray:
-    """The initial simulator state ``(11,)`` from the rear-axle pose ``(3,)`` and the ego-frame rear-axle
-    velocity and acceleration ``(2,)``; steering, steering rate, yaw rate and yaw acceleration are 0, as
-    NAVSIM builds it from the log's ego status."""
-    state = np.zeros(NUM_STATES, dtype=np.float64)
-    state[StateIndex.X : StateIndex.HEADING + 1] = np.asarray(rear_axle, dtype=np.float64).reshape(3)
-    state[StateIndex.VELOCITY_X : StateIndex.VELOCITY_Y + 1] = np.asarray(velocity, dtype=np.float64).reshape(
-        2
-    )
-    state[StateIndex.ACCELERATION_X : StateIndex.ACCELERATION_Y + 1] = np.asarray(
-        acceleration, dtype=np.float64
-    ).reshape(2)
+    """The initial simulator state ``(..., 11)`` from the rear-axle pose ``(..., 3)`` and the ego-frame
+    rear-axle velocity and acceleration ``(..., 2)`` (one state, or one per leading index); steering,
+    steering rate, yaw rate and yaw acceleration are 0, as NAVSIM builds it from the log's ego status."""
+    rear_axle = np.asarray(rear_axle, dtype=np.float64)
+    state = np.zeros((*rear_axle.shape[:-1], NUM_STATES), dtype=np.float64)
+    state[..., StateIndex.X : StateIndex.HEADING + 1] = rear_axle
+    state[..., StateIndex.VELOCITY_X : StateIndex.VELOCITY_Y + 1] = velocity
+    state[..., StateIndex.ACCELERATION_X : StateIndex.ACCELERATION_Y + 1] = acceleration
     return state
 
 

@@ -111,3 +111,18 @@ def test_bad_plans_are_flagged_per_proposal():
 
 def test_wrap_angle_range():
     assert np.all(np.abs(wrap_angle(np.linspace(-20, 20, 1001))) <= np.pi)
+
+
+def test_initial_states_of_many_scenes_equal_each_alone():
+    rng = np.random.default_rng(4)
+    poses, velocities, accelerations = (
+        rng.normal(size=(5, 3)),
+        rng.normal(size=(5, 2)),
+        rng.normal(size=(5, 2)),
+    )
+    batched = initial_state_array(poses, velocities, accelerations)
+    assert batched.shape == (5, 11)
+    for i in range(5):
+        assert np.array_equal(batched[i], initial_state_array(poses[i], velocities[i], accelerations[i]))
+    assert np.array_equal(batched[2, :7], np.concatenate([poses[2], velocities[2], accelerations[2]]))
+    assert not batched[:, 7:].any()
