@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from navsim_lite.geometry.scene_runs import scene_runs
 from navsim_lite.scene.map import FlatPolygons
 
 # `PolygonIndex`: below this many query points the exact test on the bounding-box candidates is cheaper
@@ -885,18 +886,10 @@ class SceneByScenePolygons:
         self.num_polygons = max(pack.num_polygons for pack in packs)
 
     def _scenes(self, group: np.ndarray):
-        """(scene, its rows, its pack, the rows' group in that pack) of each scene that ``group`` names; the
-        rows are a slice where each scene's rows are one run (as a batch of scenes lays them out)."""
+        """(scene, its rows, its pack, the rows' group in that pack) of each scene that ``group`` names."""
         group = np.asarray(group, dtype=np.int64)
-        starts = [0, *(np.flatnonzero(group[1:] != group[:-1]) + 1).tolist(), len(group)]
-        runs = group[starts[:-1]].tolist() if len(group) else []
-        if len(set(runs)) == len(runs):
-            for g, start, end in zip(runs, starts[:-1], starts[1:], strict=True):
-                yield g, slice(start, end), self.packs[g], np.zeros(end - start, dtype=np.int64)
-            return
-        for g in np.unique(group).tolist():
-            rows = np.flatnonzero(group == g)
-            yield g, rows, self.packs[g], np.zeros(len(rows), dtype=np.int64)
+        for g, rows in scene_runs(group):
+            yield g, rows, self.packs[g], np.zeros(len(group[rows]), dtype=np.int64)
 
     def contains(
         self, points: np.ndarray, group: np.ndarray, relevant: np.ndarray | None = None

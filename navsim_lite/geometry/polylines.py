@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from navsim_lite.geometry.scene_runs import scene_runs
+
 
 class Polyline:
     """A 2-D polyline ``(C, 2)`` with per-segment data precomputed for batched queries."""
@@ -137,18 +139,6 @@ class PackedPolylines:
             # a little slack so that rounding never drops the chunk of the nearest point
             self.chunk_radius[g, : len(first)] = np.maximum.reduceat(reach, first) * (1 + 1e-12) + 1e-9
 
-    @classmethod
-    def concatenate(cls, packs: list[PackedPolylines]) -> PackedPolylines:
-        from navsim_lite.geometry.polygons import pad_concatenate
-
-        out = cls.__new__(cls)
-        fills = (("start", np.inf), ("end", np.inf), ("delta", 0.0), ("length2", 0.0), ("lengths", 0.0),
-                 ("start_measure", 0.0), ("chunk_centre", np.inf), ("chunk_radius", 0.0))  # fmt: skip
-        # every pack's segment axis is a whole number of chunks, so padding to the largest keeps it so
-        for name, fill in fills:
-            setattr(out, name, pad_concatenate([getattr(p, name) for p in packs], fill))
-        return out
-
     def arrays(self) -> dict[str, np.ndarray]:
         """The segment and chunk arrays by name, for storing."""
         return dict(vars(self))
@@ -175,6 +165,31 @@ class PackedPolylines:
     def distance(self, points: np.ndarray, group: np.ndarray) -> np.ndarray:
         """``(R, M)`` Euclidean distance of points ``(R, M, 2)`` to polyline ``group[r]``."""
         return self._nearest(np.asarray(points, dtype=np.float64), np.asarray(group))[0]
+
+
+class SceneByScenePolylines:
+    """Single-group `PackedPolylines` of several scenes (one centreline each), queried like one pack of all
+    of them: each query runs scene by scene on that scene's rows. Joining them instead would copy every
+    scene's segment arrays, padded to the longest, and make every point visit the padding's chunks."""
+
+    def __init__(self, packs: list[PackedPolylines]):
+        self.packs = packs
+
+    def _by_scene(self, query: str, points: np.ndarray, group: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=np.float64)
+        out = np.empty(points.shape[:-1])
+        for g, rows in scene_runs(group):
+            mine = points[rows]
+            out[rows] = getattr(self.packs[g], query)(mine, np.zeros(len(mine), dtype=np.int64))
+        return out
+
+    def project(self, points: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """`PackedPolylines.project`."""
+        return self._by_scene("project", points, group)
+
+    def distance(self, points: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """`PackedPolylines.distance`."""
+        return self._by_scene("distance", points, group)
 
 
 @njit(cache=True)

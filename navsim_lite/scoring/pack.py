@@ -18,7 +18,7 @@ from numba import njit
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import LazyCorners, centre_extents, contact_extents
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
-from navsim_lite.geometry.polylines import PackedPolylines
+from navsim_lite.geometry.polylines import PackedPolylines, SceneByScenePolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.map import DRIVABLE_LAYERS, LANE_LAYERS, FlatPolygons, MapLayer
 from navsim_lite.scene.tracks import AGENT_TYPES
@@ -57,7 +57,7 @@ class ScenePack:
     is_drivable: np.ndarray
     is_on_route: np.ndarray
     is_intersection: np.ndarray
-    centerlines: PackedPolylines
+    centerlines: PackedPolylines | SceneByScenePolylines  # the same
     num_frames: int
     _contact_extents: dict = field(default_factory=dict, repr=False)  # see `contact_extents`
 
@@ -113,7 +113,7 @@ class ScenePack:
         return cls(
             **cls._objects(scenes),
             polygons=SceneByScenePolygons([m["polygons"] for m in maps]),
-            centerlines=PackedPolylines.concatenate([m["centerlines"] for m in maps]),
+            centerlines=SceneByScenePolylines([m["centerlines"] for m in maps]),
             **polygon_masks,
         )
 

@@ -12,7 +12,7 @@ from navsim_lite.geometry.boxes import (
     segment_overlaps_convex,
 )
 from navsim_lite.geometry.polygons import PackedPolygons, PolygonIndex, strict_contains_exact
-from navsim_lite.geometry.polylines import PackedPolylines, Polyline
+from navsim_lite.geometry.polylines import PackedPolylines, Polyline, SceneByScenePolylines
 from navsim_lite.geometry.se2 import fused_multiply_add, relative_angle
 from navsim_lite.scene.map import Polygon
 
@@ -240,3 +240,18 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
         assert distance[r] == pytest.approx(every[r].min(), abs=1e-12)
         assert every[r, step[r], nearest[r]] == pytest.approx(distance[r], abs=1e-12)
     assert (distance == 0).any() and (distance[np.isfinite(distance)] > 0).any()
+
+
+def test_scene_by_scene_polylines_answer_as_one_pack_of_all():
+    """Rows of several scenes (centrelines of different lengths), interleaved or in runs as a batch lays
+    them out, measured scene by scene against each scene's own pack: as one pack holding every line."""
+    rng = np.random.default_rng(8)
+    lines = [np.cumsum(rng.normal(size=(n, 2)), axis=0) * 5 for n in (3, 40, 17)]
+    joined = PackedPolylines(lines)
+    by_scene = SceneByScenePolylines([PackedPolylines([line]) for line in lines])
+    for group in ([2, 0, 1, 0, 2, 1], [1, 1, 2, 0, 0, 0]):
+        group = np.array(group)
+        points = rng.uniform(-40, 40, (len(group), 7, 2))
+        for query in ("project", "distance"):
+            expected = getattr(joined, query)(points, group)
+            assert getattr(by_scene, query)(points, group).tobytes() == expected.tobytes()
