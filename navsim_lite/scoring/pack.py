@@ -127,12 +127,13 @@ class ScenePack:
         centres = np.empty((object_start[-1], num_frames, 2))
         radius = np.empty((object_start[-1], num_frames))
         usable = np.empty((object_start[-1], num_frames), dtype=bool)
+        first_speed = np.empty(object_start[-1])
         for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
-            parts = (centres[start:end], radius[start:end], usable[start:end])
-            _object_major(obs.boxes, obs.present, np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0, *parts)
+            red_light = np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0
+            parts = (centres[start:end], radius[start:end], usable[start:end], first_speed[start:end])
+            _object_major(obs.boxes, obs.present, obs.velocities, red_light, *parts)
         types = np.concatenate([obs.types for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
-        first_speed = np.concatenate([obs.first_speed() for obs in observations])
         return {
             "scenes": list(scenes),
             # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
@@ -183,21 +184,28 @@ class ScenePack:
 
 
 @njit(cache=True)
-def _object_major(frame_boxes, present, red_light, centres, radius, usable):
+def _object_major(frame_boxes, present, velocities, red_light, centres, radius, usable, first_speed):
     """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
     bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
-    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; in one
-    pass (numpy's transposing copies of the records, then the columns, cost several times more). hypot is
-    most of the pass, and an object's size rarely changes: it is taken again only where it does."""
+    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; and
+    ``first_speed (N,)``, the speed of ``velocities (F, N, 2)`` at each object's first sighting (frame 0
+    where it is never present), as `Observations.first_speed` gives it; in one pass (numpy's transposing
+    copies of the records, then the columns, cost several times more). hypot is most of the pass, and an
+    object's size rarely changes: it is taken again only where it does."""
     for n in range(frame_boxes.shape[1]):
         length = width = half_diagonal = np.nan
+        first = -1
         for f in range(frame_boxes.shape[0]):
             usable[n, f] = present[f, n] and not red_light[n]
+            if first < 0 and present[f, n]:
+                first = f
             centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
             if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
                 half_diagonal = math.hypot(length, width) / 2.0
             radius[n, f] = half_diagonal
+        first = max(first, 0)
+        first_speed[n] = math.hypot(velocities[first, n, 0], velocities[first, n, 1])
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:

@@ -9,9 +9,10 @@ import pytest
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.boxes import convex_distance, ego_coords
+from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
-from navsim_lite.scoring.pack import ScenePack, scene_pack
+from navsim_lite.scoring.pack import ScenePack, _object_major, scene_pack
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR
@@ -165,11 +166,19 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
 
 def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
-    bit for bit: centres, half-diagonal radii (of sizes that change too), and usable = present and not a
-    red-light token."""
+    bit for bit: centres, half-diagonal radii (of sizes that change too), usable = present and not a
+    red-light token, and the speed at the first sighting (of objects first seen late or never) that
+    decides "stopped"."""
     scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
     scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
     scenes[1].observations.present[::3, -1] = False
+    scenes[0].observations.present[:, 0] = False  # never seen: its frame-0 speed decides
+    scenes[1].observations.present[:4, 0] = False  # first seen at frame 4, stopped before
+    for scene in scenes:
+        scene.observations.velocities[:] = 1.0
+    scenes[0].observations.velocities[0, 0] = (0.03, 0.039)
+    scenes[1].observations.velocities[:4, 0] = 0.0
+    scenes[1].observations.velocities[4, 0] = (0.06, 0.01)
     scenes[0].observations.boxes[5:, 0, 3] += 0.5  # a size that changes (hypot is taken once per size)
     scenes[0].observations.boxes[9:, 0, 4] -= 0.25
     pack = ScenePack.build(scenes)
@@ -180,6 +189,21 @@ def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     assert np.array_equal(pack.radius, np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)
     assert np.array_equal(pack.usable, present & ~red[:, None]) and pack.usable.flags.c_contiguous
     assert red.sum() == 1 and not present.all()
+    first_speed = np.concatenate([scene.observations.first_speed() for scene in scenes])
+    assert np.array_equal(pack.stopped, ~pack.is_agent | (first_speed <= STOPPED_TRACK_SPEED))
+    assert np.array_equal(first_speed <= STOPPED_TRACK_SPEED, [True, False])
+    for scene, start in zip(scenes, pack.object_start, strict=False):  # the kernel's own speeds, bit for bit
+        obs, count = scene.observations, len(scene.observations.tokens)
+        parts = (
+            np.empty((count, obs.num_frames, 2)),
+            np.empty((count, obs.num_frames)),
+            np.empty((count, obs.num_frames), dtype=bool),
+        )
+        speed = np.empty(count)
+        _object_major(obs.boxes, obs.present, obs.velocities, np.zeros(count, dtype=bool), *parts, speed)
+        assert np.array_equal(speed, obs.first_speed()) and np.array_equal(
+            parts[0], pack.centres[start : start + count]
+        )
 
 
 def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_case, monkeypatch):
