@@ -66,66 +66,116 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
 
 
 @njit(cache=True)
-def _corners_of_pairs(frame_boxes, objects, frames, cos, sin, corners, computed):
-    """`corners_of_boxes` of ``frame_boxes[frames[i], objects[i]]`` into ``corners[objects[i], frames[i]]``
-    (marked in ``computed``), given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and
-    headings + pi / 2 (row 1)."""
-    for i in range(len(objects)):
-        o, f = objects[i], frames[i]
-        box = frame_boxes[f, o]
-        _corners_into(corners[o, f], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
+def _corners_of_picked(picked, cos, sin, corners):
+    """`corners_of_boxes` of boxes ``picked (M, >=5)`` into ``corners (M, 4, 2)``, given numpy's ``cos`` and
+    ``sin`` ``(2, M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
+    for i in range(len(picked)):
+        box = picked[i]
+        _corners_into(corners[i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
                       box[4] / 2.0)  # fmt: skip
-        computed[o, f] = True
+
+
+NOT_COMPUTED, REQUESTED = -1, -2  # `LazyCorners.slot` of a pair without corners; < 0 both
+
+
+@njit(cache=True)
+def _request(slot, requests, o: int, f: int) -> None:
+    """A search reached pair (o, f) without corners: list it once in ``requests`` (count at index 0, then
+    the flat pair indices ``o * F + f``), marking it `REQUESTED` in ``slot``."""
+    if slot[o, f] == NOT_COMPUTED:
+        slot[o, f] = REQUESTED
+        requests[0] += 1
+        requests[requests[0]] = o * slot.shape[1] + f
 
 
 class LazyCorners:
-    """The corners ``(O, F, 4, 2)`` of boxes given frame-major, ``(F, O, >=5)`` (x, y, heading, length,
-    width per frame and object: a scene's observations as they are, not copied), each computed on first
-    use: a scene's scoring reads those of the few (object, frame) pairs near the ego
-    paths, not all O x F, and the trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives
-    for all of them (numpy's trig rounds element by element, whatever the array around it; the arithmetic
-    is per box). Computed corners stay, so a scene scored again computes only what it had not read."""
+    """The corners of the boxes of one or more scenes, each given frame-major, ``(F, N_s, >=5)`` (x, y,
+    heading, length, width per frame and object: a scene's observations as they are, none copied or
+    joined), its objects numbered after the previous scenes' (O in all), each computed on first use: a
+    scene's scoring reads those of the few (object, frame) pairs near the ego paths, not all O x F, and the
+    trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives for all of them (numpy's trig
+    rounds element by element, whatever the array around it; the arithmetic is per box). Computed corners
+    stay, so a scene scored again computes only what it had not read.
 
-    def __init__(self, frame_boxes: np.ndarray):
-        self.frame_boxes = frame_boxes
-        num_frames, num_objects = frame_boxes.shape[:2]
-        self.corners = np.empty((num_objects, num_frames, 4, 2))
-        self.computed = np.zeros((num_objects, num_frames), dtype=bool)
+    Compact: ``corners (M, 4, 2)`` holds the computed ones in the order computed (rows beyond them are
+    spare capacity) and ``slot (O, F)`` says where each pair's are, < 0 where they are not computed (a
+    batch of 60 scenes has ~5,000 objects x 51 frames and reads a few thousand pairs: a full ``(O, F, 4,
+    2)`` store is 30 MB of which the reads touch a scattered page each)."""
+
+    def __init__(self, scene_boxes: list[np.ndarray], capacity: int = 256):
+        self.scene_boxes = scene_boxes
+        self.object_start = np.concatenate([[0], np.cumsum([boxes.shape[1] for boxes in scene_boxes])])
+        num_frames = scene_boxes[0].shape[0]
+        self.slot = np.full((self.object_start[-1], num_frames), NOT_COMPUTED, dtype=np.int32)
+        self.corners = np.empty((capacity, 4, 2))
+        self.num_computed = 0
+        self._requests = None  # the searches' list of pairs they reached without corners, made on first use
+
+    @property
+    def computed(self) -> np.ndarray:
+        """``(O, F)`` whether each pair's corners are computed."""
+        return self.slot >= 0
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
-        yet: numpy's trig on their headings, then `box_corners`' arithmetic box by box (a few calls, as a
-        search needs a few hundred pairs)."""
+        yet."""
         objects, frames = np.ravel(objects), np.ravel(frames)
-        todo = ~self.computed[objects, frames]
+        todo = self.slot[objects, frames] < 0
         if todo.any():
-            objects, frames = objects[todo], frames[todo]
-            headings = self.frame_boxes[frames, objects, 2]
-            angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
-            _corners_of_pairs(self.frame_boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
-                              self.computed)  # fmt: skip
+            self._compute_flat(np.unique(objects[todo] * self.slot.shape[1] + frames[todo]))
+
+    def _compute_flat(self, pairs: np.ndarray) -> None:
+        """Compute the corners of ``pairs`` (distinct flat indices ``o * F + f`` of pairs not computed, in
+        ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
+        `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
+        num_frames = self.slot.shape[1]
+        objects, frames = np.divmod(pairs, num_frames)
+        bounds = np.searchsorted(objects, self.object_start)
+        picked = np.concatenate([
+            boxes[frames[low:high], objects[low:high] - start]
+            for boxes, start, low, high in zip(
+                self.scene_boxes, self.object_start[:-1], bounds[:-1], bounds[1:], strict=True
+            ) if high > low
+        ])  # fmt: skip
+        headings = picked[:, 2]
+        angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
+        first, end = self.num_computed, self.num_computed + len(pairs)
+        if end > len(self.corners):
+            grown = np.empty((max(end, 2 * len(self.corners)), 4, 2))
+            grown[:first] = self.corners[:first]
+            self.corners = grown
+        _corners_of_picked(picked, np.cos(angles), np.sin(angles), self.corners[first:end])
+        self.slot[objects, frames] = np.arange(first, end, dtype=np.int32)
+        self.num_computed = end
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
         self.compute(objects, frames)
-        return self.corners[objects, frames]
+        return self.corners[self.slot[objects, frames]]
 
     def centroids_at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
         return polygon_centroid(self.at(objects, frames))
 
     def read_by(self, kernel):
-        """``kernel(corners, computed, missing)``, a search that reads corners only where ``computed`` and
-        sets in ``missing (O, F)`` each pair it reached without them (`first_box_contacts`,
-        `nearest_boxes`, which search again only what they left unknown): run until it misses none,
-        computing what it missed in between (twice at most where it marks all it could read after a miss,
-        as those do)."""
+        """``kernel(corners, slot, requests)``, a search that reads the corners of a pair only where its
+        slot is >= 0 and lists in ``requests`` (`_request`) each pair it reached without them
+        (`first_box_contacts`, `nearest_boxes`, which search again only what they left unknown): run until
+        it requests none, computing what it requested in between (twice at most where it requests all it
+        could read after a miss, as those do)."""
+        if self._requests is None:  # at most one request per pair; only the pages written are ever touched
+            self._requests = np.empty(self.slot.size + 1, dtype=np.int64)
         while True:
-            missing = np.zeros(self.computed.shape, dtype=bool)
-            result = kernel(self.corners, self.computed, missing)
-            if not missing.any():
-                return result
-            self.compute(*np.nonzero(missing))
+            self._requests[0] = 0
+            try:
+                result = kernel(self.corners, self.slot, self._requests)
+                count = self._requests[0]
+                if count == 0:
+                    return result
+                self._compute_flat(np.sort(self._requests[1 : count + 1]))
+            except BaseException:  # a pair left marked requested would never be requested again
+                self.slot.flat[self._requests[1 : self._requests[0] + 1]] = NOT_COMPUTED
+                raise
 
 
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
@@ -246,7 +296,7 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, computed, missing, centres, radius, usable, object_start, group, extent, out,
+    corners, slot, requests, centres, radius, usable, object_start, group, extent, out,
 ):  # fmt: skip
     """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
     + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
@@ -254,13 +304,13 @@ def first_box_contacts(
     d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
+    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (M, 4, 2)``,
     ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
     `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
-    ``computed (O, F)``: a pair the search reaches that is not is set in ``missing (O, F)``, and so is every
-    pair it could read after it for that object, whose result stays -2 (unknown; see `LazyCorners`,
-    which computes those and runs the search again for them). A pair is a contact when the
+    ``slot (O, F)`` is >= 0, at ``corners[slot]``: a pair the search reaches that has none is requested
+    (`_request`), and so is every pair it could read after it for that object, whose result stays -2
+    (unknown; see `LazyCorners`, which computes those and runs the search again for them). A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
     `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
@@ -312,8 +362,8 @@ def first_box_contacts(
                         reach = ego_radius + radius[o, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
-                        if not computed[o, f]:
-                            missing[o, f] = True
+                        if slot[o, f] < 0:
+                            _request(slot, requests, o, f)
                             unknown = True
                             continue
                         if unknown:
@@ -321,7 +371,7 @@ def first_box_contacts(
                         for v in range(4):
                             moved[v, 0] = ego_boxes[r, t, v, 0] + vx
                             moved[v, 1] = ego_boxes[r, t, v, 1] + vy
-                        if _rectangle_pair_overlaps(moved, corners[o, f]):
+                        if _rectangle_pair_overlaps(moved, corners[slot[o, f]]):
                             found = t * num_offsets + d
                             break
                     if found >= 0:
@@ -569,19 +619,19 @@ def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[floa
 
 @njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, extents,
+    ego_corners, ego_centres, ego_radius, corners, slot, requests, centres, radius, usable, extents,
     object_start, group, distance, step, nearest,
 ):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
-    ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
+    ``corners (M, 4, 2)``, read at ``slot (O, F)`` where it is >= 0, ``centres (O, F, 2)``, circumradii
     ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
     ``object_start[g]:object_start[g + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for
     the rows whose step is -2 (the others are kept), returned: the distance (inf where there is no
     object), its step and object (the index in the scene; -1 there); of equal distances, the earliest step
-    and then the lowest object. A row that reaches a pair whose corners are not computed sets it in
-    ``missing (O, F)``, and every pair it could read after it, and keeps step -2 (unknown; see
+    and then the lowest object. A row that reaches a pair whose corners are not computed requests it
+    (`_request`), and every pair it could read after it, and keeps step -2 (unknown; see
     `LazyCorners`).
 
     Per row, the pair with the closest centres is measured first (found object by object, nearest centre
@@ -625,12 +675,12 @@ def nearest_boxes(
         if first_t < 0:
             distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
-        unknown = not computed[base + first_n, first_t]
+        unknown = slot[base + first_n, first_t] < 0
         if unknown:  # its distance is at most that of the centres, which lie in the boxes
-            missing[base + first_n, first_t] = True
+            _request(slot, requests, base + first_n, first_t)
             best = np.sqrt(closest) + _REACH_SLACK
         else:
-            best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
+            best = rectangle_distance(ego_corners[r, first_t], corners[slot[base + first_n, first_t]])
         best_t, best_n = first_t, first_n
         for n in range(num_objects):
             reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
@@ -644,13 +694,13 @@ def nearest_boxes(
                 reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
                     continue
-                if not computed[base + n, t]:
-                    missing[base + n, t] = True
+                if slot[base + n, t] < 0:
+                    _request(slot, requests, base + n, t)
                     unknown = True
                     continue
                 if unknown:
                     continue
-                box = corners[base + n, t]
+                box = corners[slot[base + n, t]]
                 if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
                     continue
                 d = rectangle_distance(ego_corners[r, t], box)

@@ -43,7 +43,7 @@ class ScenePack:
     the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: LazyCorners  # (O, F, 4, 2) object corners, each computed where a metric first reads it
+    corners: LazyCorners  # the objects' corners, each computed where a metric first reads it
     centres: np.ndarray  # (O, F, 2)
     radius: np.ndarray  # (O, F) bounding-circle radius
     usable: np.ndarray  # (O, F) present and not a red-light token
@@ -137,11 +137,7 @@ class ScenePack:
         return {
             "scenes": list(scenes),
             # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
-            "corners": LazyCorners(
-                observations[0].boxes
-                if len(observations) == 1
-                else np.concatenate([obs.boxes for obs in observations], axis=1)
-            ),
+            "corners": LazyCorners([obs.boxes for obs in observations]),
             "centres": centres,
             "radius": radius,
             "usable": usable,

@@ -168,9 +168,9 @@ class ProposalRows:
         active = np.ascontiguousarray(active)
         extent = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
         out = np.full((self.num_rows, pack.max_objects), -2, dtype=np.int64)  # -2: to search
-        return pack.corners.read_by(lambda corners, computed, missing: first_box_contacts(
+        return pack.corners.read_by(lambda corners, slot, requests: first_box_contacts(
             ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
-            corners, computed, missing, pack.centres, pack.radius, pack.usable, pack.object_start,
+            corners, slot, requests, pack.centres, pack.radius, pack.usable, pack.object_start,
             self.row_scene, extent, out,
         ))  # fmt: skip
 
@@ -180,8 +180,8 @@ class ProposalRows:
         pack = self.pack
         rows = self.num_rows
         found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
-        return pack.corners.read_by(lambda corners, computed, missing: nearest_boxes(
-            self.ego_boxes, self.centres, self.ego_radius, corners, computed, missing, pack.centres,
+        return pack.corners.read_by(lambda corners, slot, requests: nearest_boxes(
+            self.ego_boxes, self.centres, self.ego_radius, corners, slot, requests, pack.centres,
             pack.radius, pack.usable, pack.centre_extents, pack.object_start, self.row_scene, *found,
         ))  # fmt: skip
 

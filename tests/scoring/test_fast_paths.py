@@ -4,15 +4,17 @@ on edges and a hair off them, in a local and a UTM-like frame), a batch's polygo
 answer as one pack of all its scenes, the one-pass ego-area flags equal the flags from dense
 containment (with and without rasters, one group and several), and the fused first-contact search equals
 the first True of the dense contact tensor, with all corners computed and with corners computed on demand
-(`LazyCorners`)."""
+(`LazyCorners`, whose store of several scenes reads each scene's own boxes)."""
 
 import numpy as np
 import pytest
 
 from navsim_lite.geometry.boxes import (
     LazyCorners,
+    _request,
     box_corners,
     contact_extents,
+    corners_of_boxes,
     first_box_contacts,
     rectangles_overlap,
 )
@@ -237,28 +239,33 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
 
     def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
         out = np.full((rows, objects), -2, dtype=np.int64)
-        return lambda corners, computed, missing: first_box_contacts(
-            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, corners, computed,
-            missing, flat_centres, flat_radius, flat_usable, object_start, group, extent, out,
+        return lambda corners, slot, requests: first_box_contacts(
+            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, corners, slot,
+            requests, flat_centres, flat_radius, flat_usable, object_start, group, extent, out,
         )  # fmt: skip
 
-    missing = np.zeros(flat_usable.shape, dtype=bool)
-    found = searcher()(flat_corners, np.ones(flat_usable.shape, dtype=bool), missing)
-    assert not missing.any()
-    # on demand: the store starts with a few pairs computed and the others a box covering everything, so
-    # reading a pair that is not computed would be a contact
-    lazy = LazyCorners(np.swapaxes(flat_boxes, 0, 1))  # frame-major, as a scene holds them
+    every_slot = np.arange(flat_usable.size, dtype=np.int32).reshape(flat_usable.shape)  # all, in order
+    requests = np.zeros(flat_usable.size + 1, dtype=np.int64)
+    found = searcher()(flat_corners.reshape(-1, 4, 2), every_slot, requests)
+    assert requests[0] == 0
+    # on demand, each group's boxes apart (frame-major, as a scene holds them): the store starts with a few
+    # pairs computed and every other row a box covering everything, so reading a pair through a slot not
+    # computed would be a contact
+    scene_boxes = [np.swapaxes(part, 0, 1) for part in np.split(flat_boxes, object_start[1:-1])]
+    lazy = LazyCorners(scene_boxes, capacity=flat_usable.size)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     lazy.compute(*np.nonzero(rng.random(flat_usable.shape) < 0.2))
-    once = searcher()(lazy.corners, lazy.computed, missing)  # one run: some results unknown, the rest final
-    assert (once == -2).any() and (once >= 0).any() and missing.any()
+    once = searcher()(lazy.corners, lazy.slot, requests)  # one run: some results unknown, the rest final
+    assert (once == -2).any() and (once >= 0).any() and requests[0] > 0
     assert np.array_equal(once[once != -2], found[once != -2])
-    missing[:] = False
+    listed = requests[1 : requests[0] + 1]
+    assert len(np.unique(listed)) == len(listed) and (lazy.slot.flat[listed] == -2).all()  # once each
+    lazy.slot.flat[listed] = -1  # as before that run
     assert np.array_equal(lazy.read_by(searcher()), found)
-    assert np.array_equal(lazy.corners[lazy.computed], flat_corners[lazy.computed])  # bit for bit
+    assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), flat_corners[lazy.computed])  # bit for bit
     assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
-    missing[:] = False
-    assert np.array_equal(searcher()(lazy.corners, lazy.computed, missing), found) and not missing.any()
+    requests[0] = 0
+    assert np.array_equal(searcher()(lazy.corners, lazy.slot, requests), found) and requests[0] == 0
     usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)
@@ -274,6 +281,38 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     expected = np.where(events.any(axis=1), events.argmax(axis=1), -1)
     assert np.array_equal(found, expected)
     assert (found >= 0).any() and (found > 0).any() and (found < 0).any()
+
+
+def test_lazy_corners_of_scenes_apart_equal_the_corners_of_each_scenes_boxes():
+    """`LazyCorners` of several scenes (different object counts, one with none) reads each pair from its own
+    scene's boxes: pairs computed over several calls (repeats, pairs computed before, a store that grows
+    past its capacity) give `corners_of_boxes` of that scene's box bit for bit, each pair one slot; a
+    search stopped by an error leaves no pair marked requested."""
+    rng = np.random.default_rng(11)
+    frames, counts = 7, [5, 0, 3, 9]
+    scene_boxes = [
+        np.concatenate([rng.uniform(-50, 50, (frames, n, 2)), rng.uniform(-np.pi, np.pi, (frames, n, 1)),
+                        rng.uniform(0.5, 8.0, (frames, n, 3))], axis=-1)
+        for n in counts
+    ]  # fmt: skip
+    lazy = LazyCorners(scene_boxes, capacity=2)
+    expected = np.concatenate([np.swapaxes(corners_of_boxes(boxes[..., :5]), 0, 1) for boxes in scene_boxes])
+    wanted = np.zeros(lazy.slot.shape, dtype=bool)
+    for size in (3, 12, 40):  # the later calls repeat pairs and pairs computed before
+        objects, frames_ = rng.integers(0, sum(counts), size), rng.integers(0, frames, size)
+        got = lazy.at(objects, frames_)
+        wanted[objects, frames_] = True
+        assert np.array_equal(got, expected[objects, frames_])
+    assert np.array_equal(lazy.computed, wanted) and lazy.num_computed == wanted.sum() > 2
+    assert np.array_equal(np.sort(lazy.slot[wanted]), np.arange(wanted.sum()))
+
+    def failing_search(corners, slot, requests):
+        _request(slot, requests, *np.argwhere(~wanted)[0])
+        raise RuntimeError("stopped")
+
+    with pytest.raises(RuntimeError):
+        lazy.read_by(failing_search)
+    assert np.array_equal(lazy.computed, wanted) and (lazy.slot[~wanted] == -1).all()
 
 
 def test_box_corners_round_as_nuplans_vectorised_translation():

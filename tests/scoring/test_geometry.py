@@ -215,20 +215,23 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
 
     def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
         found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
-        return lambda corners, computed, missing: nearest_boxes(
-            ego_corners, ego[..., :2], ego_radius, corners, computed, missing, centres, radii, present,
+        return lambda corners, slot, requests: nearest_boxes(
+            ego_corners, ego[..., :2], ego_radius, corners, slot, requests, centres, radii, present,
             centre_extents(centres, radii, present), object_start, group, *found,
         )  # fmt: skip
 
-    missing = np.zeros(present.shape, dtype=bool)
-    distance, step, nearest = searcher()(corners, np.ones(present.shape, dtype=bool), missing)
-    assert not missing.any()
-    # on demand, with a box covering everything where corners are not computed: a read there would be 0
-    lazy = LazyCorners(np.swapaxes(flat_boxes, 0, 1))  # frame-major, as a scene holds them
+    every_slot = np.arange(present.size, dtype=np.int32).reshape(present.shape)  # all computed, in order
+    requests = np.zeros(present.size + 1, dtype=np.int64)
+    distance, step, nearest = searcher()(corners.reshape(-1, 4, 2), every_slot, requests)
+    assert requests[0] == 0
+    # on demand, each scene's boxes apart (frame-major, as a scene holds them) and a box covering everything
+    # in every row of the store not yet computed: a read through a slot not computed would be 0
+    scene_boxes = [np.swapaxes(part, 0, 1) for part in np.split(flat_boxes, object_start[1:-1])]
+    lazy = LazyCorners(scene_boxes, capacity=present.size)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     for got, expected in zip(lazy.read_by(searcher()), (distance, step, nearest), strict=True):
         assert np.array_equal(got, expected)
-    assert np.array_equal(lazy.corners[lazy.computed], corners[lazy.computed])
+    assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), corners[lazy.computed])
     assert (present & ~lazy.computed).any()  # not every pair is measured
     usable[1, :, objects - 2 :] = False  # what the brute force sees of scene 1's missing objects
     every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
