@@ -128,14 +128,14 @@ class LazyCorners:
         """Compute the corners of ``pairs`` (distinct flat indices ``o * F + f`` of pairs not computed, in
         ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
         `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
-        num_frames = self.slot.shape[1]
-        objects, frames = np.divmod(pairs, num_frames)
+        objects, frames = np.divmod(pairs, self.slot.shape[1])
         bounds = np.searchsorted(objects, self.object_start)
+        scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
+        # each pair's row in its scene's boxes seen as (F * N_s, >=5): one take per scene, not a 2-D gather
+        rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
         picked = np.concatenate([
-            boxes[frames[low:high], objects[low:high] - start]
-            for boxes, start, low, high in zip(
-                self.scene_boxes, self.object_start[:-1], bounds[:-1], bounds[1:], strict=True
-            ) if high > low
+            boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
+            for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True) if high > low
         ])  # fmt: skip
         headings = picked[:, 2]
         angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
@@ -267,36 +267,42 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
     (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
     frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
-    Objects as in `first_box_contacts`."""
-    num_objects, num_frames = usable.shape
-    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
-    extent = np.empty((num_objects, num_chunks, 4))
-    grown = np.empty((num_frames, 4))  # one object's grown box per frame (empty where not usable)
-    for o in range(num_objects):
-        for f in range(num_frames):
-            if usable[o, f]:
-                reach = radius[o, f] + ego_radius + 1e-3
-                grown[f, 0], grown[f, 1] = centres[o, f, 0] - reach, centres[o, f, 1] - reach
-                grown[f, 2], grown[f, 3] = centres[o, f, 0] + reach, centres[o, f, 1] + reach
-            else:
-                grown[f, :2], grown[f, 2:] = np.inf, -np.inf
-        for c in range(num_chunks):
-            first = max(c * CONTACT_CHUNK + low_offset, 0)
-            last = min(min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + high_offset, num_frames - 1)
-            low_x = low_y = np.inf
-            high_x = high_y = -np.inf
-            for f in range(first, last + 1):
-                low_x, low_y = min(low_x, grown[f, 0]), min(low_y, grown[f, 1])
-                high_x, high_y = max(high_x, grown[f, 2]), max(high_y, grown[f, 3])
-            extent[o, c, 0], extent[o, c, 1], extent[o, c, 2], extent[o, c, 3] = low_x, low_y, high_x, high_y
+    Objects as in `first_box_contacts`, which computes only those of the objects a row may reach
+    (`object_contact_extent`); this computes all of them."""
+    extent = np.empty((len(usable), (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK, 4))
+    for o in range(len(usable)):
+        object_contact_extent(
+            centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets, extent[o]
+        )
     return extent
+
+
+@njit(cache=True)
+def object_contact_extent(centres, radius, usable, ego_radius, num_steps, frame_offsets, out):
+    """`contact_extents` of one object, into ``out (C, 4)``, from its ``centres (F, 2)``, ``radius (F,)``
+    and ``usable (F,)``: each usable frame grows the chunks whose events read it (a frame is read by the
+    steps t with t + offset = f, the last chunk ending at step ``num_steps - 1``)."""
+    num_chunks = len(out)
+    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
+    out[:, :2], out[:, 2:] = np.inf, -np.inf
+    for f in range(min(len(usable), num_steps + high_offset)):
+        if not usable[f]:
+            continue
+        reach = radius[f] + ego_radius + 1e-3
+        low_x, low_y = centres[f, 0] - reach, centres[f, 1] - reach
+        high_x, high_y = centres[f, 0] + reach, centres[f, 1] + reach
+        for c in range(
+            max(f - high_offset, 0) // CONTACT_CHUNK, min((f - low_offset) // CONTACT_CHUNK + 1, num_chunks)
+        ):
+            out[c, 0], out[c, 1] = min(out[c, 0], low_x), min(out[c, 1], low_y)
+            out[c, 2], out[c, 3] = max(out[c, 2], high_x), max(out[c, 3], high_y)
 
 
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, slot, requests, centres, radius, usable, object_start, group, extent, out,
+    corners, slot, requests, centres, radius, usable, whole_extents, object_start, group, extent, extent_known,
+    out,
 ):  # fmt: skip
     """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
     + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
@@ -306,20 +312,26 @@ def first_box_contacts(
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
     ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (M, 4, 2)``,
     ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
-    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
-    `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
-    ``slot (O, F)`` is >= 0, at ``corners[slot]``: a pair the search reaches that has none is requested
-    (`_request`), and so is every pair it could read after it for that object, whose result stays -2
-    (unknown; see `LazyCorners`, which computes those and runs the search again for them). A pair is a contact when the
-    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
-    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
-    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
-    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``whole_extents (O, 5)``:
+    their `centre_extents`; ``extent (O, C, 4)``: their `contact_extents` for these T steps, frame offsets
+    and ego radius where ``extent_known (O,)``, the others computed here where a row needs them (and
+    marked). Corners are read only where ``slot (O, F)`` is >= 0, at ``corners[slot]``: a pair the search
+    reaches that has none is requested (`_request`), and so is every pair it could read after it for that
+    object, whose result stays -2 (unknown; see `LazyCorners`, which computes those and runs the search
+    again for them). A pair is a contact when the bounding circles meet (1e-6 m margin) and the rectangles
+    share a point (`rectangles_overlap`); the moved box is ``corner + velocity * offset``, rounded as the
+    vectorised form rounds it. An object whose centres' box over all frames, grown as the extents are, is
+    apart from the box of all the row's moved centres is skipped whole (most of a crop's objects: their
+    chunk extents are never computed), and per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents
+    are apart. Both boxes only grow what the circle test accepts (rounding is monotone), so neither skips
+    a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
+    0.9 s."""
     num_rows, num_steps = ego_centres.shape[:2]
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
+    swept_all = np.empty(4)  # theirs over all chunks
     for r in range(num_rows):
         g = group[r]
         num_objects = object_start[g + 1] - object_start[g]
@@ -335,10 +347,26 @@ def first_box_contacts(
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
                     swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
+        swept_all[0], swept_all[1] = swept[:, 0].min(), swept[:, 1].min()
+        swept_all[2], swept_all[3] = swept[:, 2].max(), swept[:, 3].max()
         for n in range(num_objects):
             if out[r, n] != -2:
                 continue
             o = object_start[g] + n
+            whole = whole_extents[o]
+            reach = whole[4] + ego_radius + 1e-3
+            if (
+                swept_all[2] < whole[0] - reach
+                or whole[2] + reach < swept_all[0]
+                or swept_all[3] < whole[1] - reach
+                or whole[3] + reach < swept_all[1]
+            ):
+                out[r, n] = -1
+                continue
+            if not extent_known[o]:
+                object_contact_extent(centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets,
+                                      extent[o])  # fmt: skip
+                extent_known[o] = True
             found, unknown = -1, False
             for c in range(num_chunks):
                 box = extent[o, c]

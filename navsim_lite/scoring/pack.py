@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import LazyCorners, centre_extents, contact_extents
+from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners, centre_extents
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -66,14 +66,20 @@ class ScenePack:
         """The most objects of one scene (at least 1): the width of per-row object results."""
         return max(int(np.diff(self.object_start).max()), 1)
 
-    def contact_extents(self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray) -> np.ndarray:
-        """`boxes.contact_extents` of the objects, kept per (ego radius, steps, frame offsets): NC and TTC
-        of a scene scored again reuse them."""
+    def contact_extents(
+        self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The store of `boxes.contact_extents` of the objects ``(O, C, 4)`` and which of them are known
+        ``(O,)``, which `first_box_contacts` fills where a row needs them (most objects of a crop are far
+        from every row), kept per (ego radius, steps, frame offsets): NC and TTC of a scene scored again
+        reuse them."""
         key = (ego_radius, num_steps, tuple(frame_offsets.tolist()))
         cached = self._contact_extents.get(key)
         if cached is None:
-            cached = self._contact_extents[key] = contact_extents(
-                self.centres, self.radius, self.usable, ego_radius, num_steps, frame_offsets
+            num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+            cached = self._contact_extents[key] = (
+                np.empty((len(self.usable), num_chunks, 4)),
+                np.zeros(len(self.usable), dtype=bool),
             )
         return cached
 

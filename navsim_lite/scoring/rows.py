@@ -166,12 +166,12 @@ class ProposalRows:
         velocity = np.ascontiguousarray(velocity, dtype=np.float64)
         offsets_s = np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64)
         active = np.ascontiguousarray(active)
-        extent = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
+        extent, extent_known = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
         out = np.full((self.num_rows, pack.max_objects), -2, dtype=np.int64)  # -2: to search
         return pack.corners.read_by(lambda corners, slot, requests: first_box_contacts(
             ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
-            corners, slot, requests, pack.centres, pack.radius, pack.usable, pack.object_start,
-            self.row_scene, extent, out,
+            corners, slot, requests, pack.centres, pack.radius, pack.usable, pack.centre_extents,
+            pack.object_start, self.row_scene, extent, extent_known, out,
         ))  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

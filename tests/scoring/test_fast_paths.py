@@ -13,6 +13,7 @@ from navsim_lite.geometry.boxes import (
     LazyCorners,
     _request,
     box_corners,
+    centre_extents,
     contact_extents,
     corners_of_boxes,
     first_box_contacts,
@@ -221,6 +222,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     velocity = rng.normal(0, 4.0, (rows, steps, 2))
     active = rng.random((rows, steps)) < 0.85
     centres = rng.uniform(-8, 8, (groups, frames, objects, 2))
+    centres[0, :, :2, 0] += 60.0  # two objects far from every path, which the search skips whole
     sizes = rng.uniform(0.3, 3.0, (groups, frames, objects, 2))
     headings = rng.uniform(-np.pi, np.pi, (groups, frames, objects))
     corners = box_corners(centres, headings, sizes[..., 0], sizes[..., 1])
@@ -237,17 +239,29 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     object_start = np.concatenate([[0], np.cumsum(counts)])
     extent = contact_extents(flat_centres, flat_radius, flat_usable, ego_radius, steps, frame_offsets)
 
-    def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
+    whole = centre_extents(flat_centres, flat_radius, flat_usable)
+
+    def searcher(
+        extents=None,
+    ):  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
         out = np.full((rows, objects), -2, dtype=np.int64)
+        extents = (extent, np.ones(len(extent), dtype=bool)) if extents is None else extents
         return lambda corners, slot, requests: first_box_contacts(
             ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, corners, slot,
-            requests, flat_centres, flat_radius, flat_usable, object_start, group, extent, out,
+            requests, flat_centres, flat_radius, flat_usable, whole, object_start, group, *extents, out,
         )  # fmt: skip
 
     every_slot = np.arange(flat_usable.size, dtype=np.int32).reshape(flat_usable.shape)  # all, in order
     requests = np.zeros(flat_usable.size + 1, dtype=np.int64)
     found = searcher()(flat_corners.reshape(-1, 4, 2), every_slot, requests)
     assert requests[0] == 0
+    # extents computed on demand, each one not known an empty box (read, it would hide every contact): only
+    # those of objects near some row's path, as `contact_extents` gives them
+    on_demand = np.full(extent.shape, [np.inf, np.inf, -np.inf, -np.inf]), np.zeros(len(extent), dtype=bool)
+    assert np.array_equal(searcher(on_demand)(flat_corners.reshape(-1, 4, 2), every_slot, requests), found)
+    assert np.array_equal(on_demand[0][on_demand[1]], extent[on_demand[1]]) and 0 < on_demand[1].sum() < len(
+        extent
+    )
     # on demand, each group's boxes apart (frame-major, as a scene holds them): the store starts with a few
     # pairs computed and every other row a box covering everything, so reading a pair through a slot not
     # computed would be a contact
