@@ -620,16 +620,24 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 @njit(cache=True)
 def centre_extents(centres, radius, usable):
     """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
-    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes`."""
+    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes` and
+    `first_box_contacts`."""
     out = np.empty((len(usable), 5))
     for o in range(len(usable)):
-        out[o, :2], out[o, 2:4], out[o, 4] = np.inf, -np.inf, 0.0
-        for f in range(usable.shape[1]):
-            if usable[o, f]:
-                out[o, 0], out[o, 2] = min(out[o, 0], centres[o, f, 0]), max(out[o, 2], centres[o, f, 0])
-                out[o, 1], out[o, 3] = min(out[o, 1], centres[o, f, 1]), max(out[o, 3], centres[o, f, 1])
-                out[o, 4] = max(out[o, 4], radius[o, f])
+        object_centre_extent(centres[o], radius[o], usable[o], out[o])
     return out
+
+
+@njit(cache=True)
+def object_centre_extent(centres, radius, usable, out):
+    """`centre_extents` of one object, into ``out (5,)``, from its ``centres (F, 2)``, ``radius (F,)`` and
+    ``usable (F,)``."""
+    out[:2], out[2:4], out[4] = np.inf, -np.inf, 0.0
+    for f in range(len(usable)):
+        if usable[f]:
+            out[0], out[2] = min(out[0], centres[f, 0]), max(out[2], centres[f, 0])
+            out[1], out[3] = min(out[1], centres[f, 1]), max(out[3], centres[f, 1])
+            out[4] = max(out[4], radius[f])
 
 
 @njit(cache=True)

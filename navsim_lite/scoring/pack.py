@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners, centre_extents
+from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners, object_centre_extent
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -47,6 +47,7 @@ class ScenePack:
     centres: np.ndarray  # (O, F, 2)
     radius: np.ndarray  # (O, F) bounding-circle radius
     usable: np.ndarray  # (O, F) present and not a red-light token
+    centre_extents: np.ndarray  # (O, 5) `boxes.centre_extents`, which the searches prune with
     is_agent: np.ndarray  # (O,)
     stopped: np.ndarray  # (O,) static type, or an agent stopped at its first sighting
     types: np.ndarray  # (O,)
@@ -82,11 +83,6 @@ class ScenePack:
                 np.zeros(len(self.usable), dtype=bool),
             )
         return cached
-
-    @cached_property
-    def centre_extents(self) -> np.ndarray:
-        """``(O, 5)`` `boxes.centre_extents` of the objects, which `nearest_boxes` prunes with."""
-        return centre_extents(self.centres, self.radius, self.usable)
 
     @cached_property
     def layer_masks(self) -> np.ndarray:
@@ -133,11 +129,14 @@ class ScenePack:
         centres = np.empty((object_start[-1], num_frames, 2))
         radius = np.empty((object_start[-1], num_frames))
         usable = np.empty((object_start[-1], num_frames), dtype=bool)
+        extents = np.empty((object_start[-1], 5))
         first_speed = np.empty(object_start[-1])
         for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
             red_light = np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0
-            parts = (centres[start:end], radius[start:end], usable[start:end], first_speed[start:end])
-            _object_major(obs.boxes, obs.present, obs.velocities, red_light, *parts)
+            parts = centres, radius, usable, extents, first_speed
+            _object_major(
+                obs.boxes, obs.present, obs.velocities, red_light, *(part[start:end] for part in parts)
+            )
         types = np.concatenate([obs.types for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
         return {
@@ -147,6 +146,7 @@ class ScenePack:
             "centres": centres,
             "radius": radius,
             "usable": usable,
+            "centre_extents": extents,
             "is_agent": is_agent,
             "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
             "types": types,
@@ -186,10 +186,11 @@ class ScenePack:
 
 
 @njit(cache=True)
-def _object_major(frame_boxes, present, velocities, red_light, centres, radius, usable, first_speed):
+def _object_major(frame_boxes, present, velocities, red_light, centres, radius, usable, extents, first_speed):
     """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
     bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
-    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; and
+    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; their
+    `boxes.centre_extents` ``(N, 5)`` (from each object's rows while they are in cache); and
     ``first_speed (N,)``, the speed of ``velocities (F, N, 2)`` at each object's first sighting (frame 0
     where it is never present), as `Observations.first_speed` gives it; in one pass (numpy's transposing
     copies of the records, then the columns, cost several times more). hypot is most of the pass, and an
@@ -206,6 +207,7 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
                 half_diagonal = math.hypot(length, width) / 2.0
             radius[n, f] = half_diagonal
+        object_centre_extent(centres[n], radius[n], usable[n], extents[n])
         first = max(first, 0)
         first_speed[n] = math.hypot(velocities[first, n, 0], velocities[first, n, 1])
 

@@ -8,7 +8,7 @@ import pytest
 
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import convex_distance, ego_coords
+from navsim_lite.geometry.boxes import centre_extents, convex_distance, ego_coords
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
@@ -167,8 +167,8 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
 def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
     bit for bit: centres, half-diagonal radii (of sizes that change too), usable = present and not a
-    red-light token, and the speed at the first sighting (of objects first seen late or never) that
-    decides "stopped"."""
+    red-light token, the centre extents the searches prune with, and the speed at the first sighting (of
+    objects first seen late or never) that decides "stopped"."""
     scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
     scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
     scenes[1].observations.present[::3, -1] = False
@@ -189,6 +189,7 @@ def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     assert np.array_equal(pack.radius, np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)
     assert np.array_equal(pack.usable, present & ~red[:, None]) and pack.usable.flags.c_contiguous
     assert red.sum() == 1 and not present.all()
+    assert np.array_equal(pack.centre_extents, centre_extents(pack.centres, pack.radius, pack.usable))
     first_speed = np.concatenate([scene.observations.first_speed() for scene in scenes])
     assert np.array_equal(pack.stopped, ~pack.is_agent | (first_speed <= STOPPED_TRACK_SPEED))
     assert np.array_equal(first_speed <= STOPPED_TRACK_SPEED, [True, False])
@@ -198,6 +199,7 @@ def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
             np.empty((count, obs.num_frames, 2)),
             np.empty((count, obs.num_frames)),
             np.empty((count, obs.num_frames), dtype=bool),
+            np.empty((count, 5)),
         )
         speed = np.empty(count)
         _object_major(obs.boxes, obs.present, obs.velocities, np.zeros(count, dtype=bool), *parts, speed)
