@@ -617,27 +617,14 @@ _BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is 
 _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradii of the reach test
 
 
-@njit(cache=True)
-def centre_extents(centres, radius, usable):
+def centre_extents(centres: np.ndarray, radius: np.ndarray, usable: np.ndarray) -> np.ndarray:
     """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
     its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes` and
-    `first_box_contacts`."""
-    out = np.empty((len(usable), 5))
-    for o in range(len(usable)):
-        object_centre_extent(centres[o], radius[o], usable[o], out[o])
-    return out
-
-
-@njit(cache=True)
-def object_centre_extent(centres, radius, usable, out):
-    """`centre_extents` of one object, into ``out (5,)``, from its ``centres (F, 2)``, ``radius (F,)`` and
-    ``usable (F,)``."""
-    out[:2], out[2:4], out[4] = np.inf, -np.inf, 0.0
-    for f in range(len(usable)):
-        if usable[f]:
-            out[0], out[2] = min(out[0], centres[f, 0]), max(out[2], centres[f, 0])
-            out[1], out[3] = min(out[1], centres[f, 1]), max(out[3], centres[f, 1])
-            out[4] = max(out[4], radius[f])
+    `first_box_contacts` (a pack takes them in its compiled pass over the boxes, `pack._object_major`)."""
+    low = np.where(usable[..., None], centres, np.inf).min(axis=1, initial=np.inf)
+    high = np.where(usable[..., None], centres, -np.inf).max(axis=1, initial=-np.inf)
+    widest = np.where(usable, radius, 0.0).max(axis=1, initial=0.0)
+    return np.concatenate([low, high, widest[:, None]], axis=1)
 
 
 @njit(cache=True)

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners, object_centre_extent
+from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -190,7 +190,7 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
     """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
     bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
     the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; their
-    `boxes.centre_extents` ``(N, 5)`` (from each object's rows while they are in cache); and
+    `boxes.centre_extents` ``(N, 5)`` (taken along, not in a second pass over the rows); and
     ``first_speed (N,)``, the speed of ``velocities (F, N, 2)`` at each object's first sighting (frame 0
     where it is never present), as `Observations.first_speed` gives it; in one pass (numpy's transposing
     copies of the records, then the columns, cost several times more). hypot is most of the pass, and an
@@ -198,16 +198,29 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
     for n in range(frame_boxes.shape[1]):
         length = width = half_diagonal = np.nan
         first = -1
+        low_x = low_y = np.inf
+        high_x = high_y = -np.inf
+        widest = 0.0
         for f in range(frame_boxes.shape[0]):
+            x, y = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
             usable[n, f] = present[f, n] and not red_light[n]
             if first < 0 and present[f, n]:
                 first = f
-            centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+            centres[n, f, 0], centres[n, f, 1] = x, y
             if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
                 half_diagonal = math.hypot(length, width) / 2.0
             radius[n, f] = half_diagonal
-        object_centre_extent(centres[n], radius[n], usable[n], extents[n])
+            if usable[n, f]:
+                low_x, high_x, low_y, high_y = min(low_x, x), max(high_x, x), min(low_y, y), max(high_y, y)
+                widest = max(widest, half_diagonal)
+        extents[n, 0], extents[n, 1], extents[n, 2], extents[n, 3], extents[n, 4] = (
+            low_x,
+            low_y,
+            high_x,
+            high_y,
+            widest,
+        )
         first = max(first, 0)
         first_speed[n] = math.hypot(velocities[first, n, 0], velocities[first, n, 1])
 
