@@ -121,13 +121,18 @@ def test_a_batch_of_scenes_with_different_object_counts_scores_every_field_as_ea
     assert len(set(counts)) > 1  # ragged, so the offsets are exercised
     plans = [np.stack([plan, plan * np.array([1.4, 1.0, 1.0])]) for _, _, plan, _ in setups]
     batched = score_scenes([s[1] for s in setups], plans, [s[3] for s in setups])
-    for (_, scene, _, reference), plan, result in zip(setups, plans, batched, strict=True):
+    # the same scenes in the other order (fresh, so nothing is cached): each scene's objects at other offsets
+    # of the batch's object arrays and corner store, each still read from its own scene's boxes
+    fresh = [_setup(load_case, n) for n in reversed(names)]
+    reordered = score_scenes([s[1] for s in fresh], plans[::-1], [s[3] for s in fresh])[::-1]
+    for (_, scene, _, reference), plan, result, other in zip(setups, plans, batched, reordered, strict=True):
         alone = score_plans(ScoringScene.from_case(load_case(scene.name), scene.name), plan, 0.5, reference)
-        for name, value in vars(alone).items():
-            if isinstance(value, np.ndarray):
-                assert np.array_equal(getattr(result, name), value, equal_nan=value.dtype.kind == "f"), name
-        assert result.clearance_object == alone.clearance_object
-        assert repr(result.explanations) == repr(alone.explanations)
+        for got in (result, other):
+            for name, value in vars(alone).items():
+                if isinstance(value, np.ndarray):
+                    assert np.array_equal(getattr(got, name), value, equal_nan=value.dtype.kind == "f"), name
+            assert got.clearance_object == alone.clearance_object
+            assert repr(got.explanations) == repr(alone.explanations)
     assert any(e for r in batched for row in r.explanations for e in row)  # some contact is explained
 
 
