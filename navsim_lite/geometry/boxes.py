@@ -98,9 +98,10 @@ class LazyCorners:
     stay, so a scene scored again computes only what it had not read.
 
     Compact: ``corners (M, 4, 2)`` holds the computed ones in the order computed (rows beyond them are
-    spare capacity) and ``slot (O, F)`` says where each pair's are, < 0 where they are not computed (a
-    batch of 60 scenes has ~5,000 objects x 51 frames and reads a few thousand pairs: a full ``(O, F, 4,
-    2)`` store is 30 MB of which the reads touch a scattered page each)."""
+    spare capacity) and ``slot (O, F)`` says where each pair's are, < 0 where they are not computed. A
+    batch of 60 scenes has ~5,000 objects x 51 frames and reads ~5,000 pairs: a full ``(O, F, 4, 2)`` store
+    would be 30 MB read at scattered places, its boxes joined into one array first (13 MB copied), and the
+    searches' misses found by scanning an ``(O, F)`` mask (numpy's 2-D nonzero, ~0.7 ms a pass)."""
 
     def __init__(self, scene_boxes: list[np.ndarray], capacity: int = 256):
         self.scene_boxes = scene_boxes

@@ -214,13 +214,8 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
             if usable[n, f]:
                 low_x, high_x, low_y, high_y = min(low_x, x), max(high_x, x), min(low_y, y), max(high_y, y)
                 widest = max(widest, half_diagonal)
-        extents[n, 0], extents[n, 1], extents[n, 2], extents[n, 3], extents[n, 4] = (
-            low_x,
-            low_y,
-            high_x,
-            high_y,
-            widest,
-        )
+        extents[n, 0], extents[n, 1], extents[n, 2] = low_x, low_y, high_x
+        extents[n, 3], extents[n, 4] = high_y, widest
         first = max(first, 0)
         first_speed[n] = math.hypot(velocities[first, n, 0], velocities[first, n, 1])
 
