@@ -66,66 +66,117 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
 
 
 @njit(cache=True)
-def _corners_of_pairs(frame_boxes, objects, frames, cos, sin, corners, computed):
-    """`corners_of_boxes` of ``frame_boxes[frames[i], objects[i]]`` into ``corners[objects[i], frames[i]]``
-    (marked in ``computed``), given numpy's ``cos`` and ``sin`` ``(2, M)`` of their headings (row 0) and
-    headings + pi / 2 (row 1)."""
-    for i in range(len(objects)):
-        o, f = objects[i], frames[i]
-        box = frame_boxes[f, o]
-        _corners_into(corners[o, f], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
+def _corners_of_picked(picked, cos, sin, corners):
+    """`corners_of_boxes` of boxes ``picked (M, >=5)`` into ``corners (M, 4, 2)``, given numpy's ``cos`` and
+    ``sin`` ``(2, M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
+    for i in range(len(picked)):
+        box = picked[i]
+        _corners_into(corners[i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
                       box[4] / 2.0)  # fmt: skip
-        computed[o, f] = True
+
+
+NOT_COMPUTED, REQUESTED = -1, -2  # `LazyCorners.slot` of a pair without corners; < 0 both
+
+
+@njit(cache=True)
+def _request(slot, requests, o: int, f: int) -> None:
+    """A search reached pair (o, f) without corners: list it once in ``requests`` (count at index 0, then
+    the flat pair indices ``o * F + f``), marking it `REQUESTED` in ``slot``."""
+    if slot[o, f] == NOT_COMPUTED:
+        slot[o, f] = REQUESTED
+        requests[0] += 1
+        requests[requests[0]] = o * slot.shape[1] + f
 
 
 class LazyCorners:
-    """The corners ``(O, F, 4, 2)`` of boxes given frame-major, ``(F, O, >=5)`` (x, y, heading, length,
-    width per frame and object: a scene's observations as they are, not copied), each computed on first
-    use: a scene's scoring reads those of the few (object, frame) pairs near the ego
-    paths, not all O x F, and the trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives
-    for all of them (numpy's trig rounds element by element, whatever the array around it; the arithmetic
-    is per box). Computed corners stay, so a scene scored again computes only what it had not read."""
+    """The corners of the boxes of one or more scenes, each given frame-major, ``(F, N_s, >=5)`` (x, y,
+    heading, length, width per frame and object: a scene's observations as they are, none copied or
+    joined), its objects numbered after the previous scenes' (O in all), each computed on first use: a
+    scene's scoring reads those of the few (object, frame) pairs near the ego paths, not all O x F, and the
+    trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives for all of them (numpy's trig
+    rounds element by element, whatever the array around it; the arithmetic is per box). Computed corners
+    stay, so a scene scored again computes only what it had not read.
 
-    def __init__(self, frame_boxes: np.ndarray):
-        self.frame_boxes = frame_boxes
-        num_frames, num_objects = frame_boxes.shape[:2]
-        self.corners = np.empty((num_objects, num_frames, 4, 2))
-        self.computed = np.zeros((num_objects, num_frames), dtype=bool)
+    Compact: ``corners (M, 4, 2)`` holds the computed ones in the order computed (rows beyond them are
+    spare capacity) and ``slot (O, F)`` says where each pair's are, < 0 where they are not computed. A
+    batch of 60 scenes has ~5,000 objects x 51 frames and reads ~5,000 pairs: a full ``(O, F, 4, 2)`` store
+    would be 30 MB read at scattered places, its boxes joined into one array first (13 MB copied), and the
+    searches' misses found by scanning an ``(O, F)`` mask (numpy's 2-D nonzero, ~0.7 ms a pass)."""
+
+    def __init__(self, scene_boxes: list[np.ndarray], capacity: int = 256):
+        self.scene_boxes = scene_boxes
+        self.object_start = np.concatenate([[0], np.cumsum([boxes.shape[1] for boxes in scene_boxes])])
+        num_frames = scene_boxes[0].shape[0]
+        self.slot = np.full((self.object_start[-1], num_frames), NOT_COMPUTED, dtype=np.int32)
+        self.corners = np.empty((capacity, 4, 2))
+        self.num_computed = 0
+        self._requests = None  # the searches' list of pairs they reached without corners, made on first use
+
+    @property
+    def computed(self) -> np.ndarray:
+        """``(O, F)`` whether each pair's corners are computed."""
+        return self.slot >= 0
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
-        yet: numpy's trig on their headings, then `box_corners`' arithmetic box by box (a few calls, as a
-        search needs a few hundred pairs)."""
+        yet."""
         objects, frames = np.ravel(objects), np.ravel(frames)
-        todo = ~self.computed[objects, frames]
+        todo = self.slot[objects, frames] < 0
         if todo.any():
-            objects, frames = objects[todo], frames[todo]
-            headings = self.frame_boxes[frames, objects, 2]
-            angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
-            _corners_of_pairs(self.frame_boxes, objects, frames, np.cos(angles), np.sin(angles), self.corners,
-                              self.computed)  # fmt: skip
+            self._compute_flat(np.unique(objects[todo] * self.slot.shape[1] + frames[todo]))
+
+    def _compute_flat(self, pairs: np.ndarray) -> None:
+        """Compute the corners of ``pairs`` (distinct flat indices ``o * F + f`` of pairs not computed, in
+        ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
+        `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
+        objects, frames = np.divmod(pairs, self.slot.shape[1])
+        bounds = np.searchsorted(objects, self.object_start)
+        scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
+        # each pair's row in its scene's boxes seen as (F * N_s, >=5): one take per scene, not a 2-D gather
+        rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
+        picked = np.concatenate([
+            boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
+            for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True) if high > low
+        ])  # fmt: skip
+        headings = picked[:, 2]
+        angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
+        first, end = self.num_computed, self.num_computed + len(pairs)
+        if end > len(self.corners):
+            grown = np.empty((max(end, 2 * len(self.corners)), 4, 2))
+            grown[:first] = self.corners[:first]
+            self.corners = grown
+        _corners_of_picked(picked, np.cos(angles), np.sin(angles), self.corners[first:end])
+        self.slot[objects, frames] = np.arange(first, end, dtype=np.int32)
+        self.num_computed = end
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
         self.compute(objects, frames)
-        return self.corners[objects, frames]
+        return self.corners[self.slot[objects, frames]]
 
     def centroids_at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
         return polygon_centroid(self.at(objects, frames))
 
     def read_by(self, kernel):
-        """``kernel(corners, computed, missing)``, a search that reads corners only where ``computed`` and
-        sets in ``missing (O, F)`` each pair it reached without them (`first_box_contacts`,
-        `nearest_boxes`, which search again only what they left unknown): run until it misses none,
-        computing what it missed in between (twice at most where it marks all it could read after a miss,
-        as those do)."""
+        """``kernel(corners, slot, requests)``, a search that reads the corners of a pair only where its
+        slot is >= 0 and lists in ``requests`` (`_request`) each pair it reached without them
+        (`first_box_contacts`, `nearest_boxes`, which search again only what they left unknown): run until
+        it requests none, computing what it requested in between (twice at most where it requests all it
+        could read after a miss, as those do)."""
+        if self._requests is None:  # at most one request per pair; only the pages written are ever touched
+            self._requests = np.empty(self.slot.size + 1, dtype=np.int64)
         while True:
-            missing = np.zeros(self.computed.shape, dtype=bool)
-            result = kernel(self.corners, self.computed, missing)
-            if not missing.any():
-                return result
-            self.compute(*np.nonzero(missing))
+            self._requests[0] = 0
+            try:
+                result = kernel(self.corners, self.slot, self._requests)
+                count = self._requests[0]
+                if count == 0:
+                    return result
+                self._compute_flat(np.sort(self._requests[1 : count + 1]))
+            except BaseException:  # a pair left marked requested would never be requested again
+                self.slot.flat[self._requests[1 : self._requests[0] + 1]] = NOT_COMPUTED
+                raise
 
 
 def ego_coords(poses: np.ndarray, vehicle) -> np.ndarray:
@@ -231,36 +282,42 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
     (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
     frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
-    Objects as in `first_box_contacts`."""
-    num_objects, num_frames = usable.shape
-    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
-    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
-    extent = np.empty((num_objects, num_chunks, 4))
-    grown = np.empty((num_frames, 4))  # one object's grown box per frame (empty where not usable)
-    for o in range(num_objects):
-        for f in range(num_frames):
-            if usable[o, f]:
-                reach = radius[o, f] + ego_radius + 1e-3
-                grown[f, 0], grown[f, 1] = centres[o, f, 0] - reach, centres[o, f, 1] - reach
-                grown[f, 2], grown[f, 3] = centres[o, f, 0] + reach, centres[o, f, 1] + reach
-            else:
-                grown[f, :2], grown[f, 2:] = np.inf, -np.inf
-        for c in range(num_chunks):
-            first = max(c * CONTACT_CHUNK + low_offset, 0)
-            last = min(min((c + 1) * CONTACT_CHUNK, num_steps) - 1 + high_offset, num_frames - 1)
-            low_x = low_y = np.inf
-            high_x = high_y = -np.inf
-            for f in range(first, last + 1):
-                low_x, low_y = min(low_x, grown[f, 0]), min(low_y, grown[f, 1])
-                high_x, high_y = max(high_x, grown[f, 2]), max(high_y, grown[f, 3])
-            extent[o, c, 0], extent[o, c, 1], extent[o, c, 2], extent[o, c, 3] = low_x, low_y, high_x, high_y
+    Objects as in `first_box_contacts`, which computes only those of the objects a row may reach
+    (`object_contact_extent`); this computes all of them."""
+    extent = np.empty((len(usable), (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK, 4))
+    for o in range(len(usable)):
+        object_contact_extent(
+            centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets, extent[o]
+        )
     return extent
+
+
+@njit(cache=True)
+def object_contact_extent(centres, radius, usable, ego_radius, num_steps, frame_offsets, out):
+    """`contact_extents` of one object, into ``out (C, 4)``, from its ``centres (F, 2)``, ``radius (F,)``
+    and ``usable (F,)``: each usable frame grows the chunks whose events read it (a frame is read by the
+    steps t with t + offset = f, the last chunk ending at step ``num_steps - 1``)."""
+    num_chunks = len(out)
+    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
+    out[:, :2], out[:, 2:] = np.inf, -np.inf
+    for f in range(min(len(usable), num_steps + high_offset)):
+        if not usable[f]:
+            continue
+        reach = radius[f] + ego_radius + 1e-3
+        low_x, low_y = centres[f, 0] - reach, centres[f, 1] - reach
+        high_x, high_y = centres[f, 0] + reach, centres[f, 1] + reach
+        for c in range(
+            max(f - high_offset, 0) // CONTACT_CHUNK, min((f - low_offset) // CONTACT_CHUNK + 1, num_chunks)
+        ):
+            out[c, 0], out[c, 1] = min(out[c, 0], low_x), min(out[c, 1], low_y)
+            out[c, 2], out[c, 3] = max(out[c, 2], high_x), max(out[c, 3], high_y)
 
 
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, computed, missing, centres, radius, usable, object_start, group, extent, out,
+    corners, slot, requests, centres, radius, usable, whole_extents, object_start, group, extent, extent_known,
+    out,
 ):  # fmt: skip
     """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
     + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
@@ -268,22 +325,28 @@ def first_box_contacts(
     d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (O, F, 4, 2)``,
+    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (M, 4, 2)``,
     ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
-    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``extent``: their
-    `contact_extents` for these T steps, frame offsets and ego radius. Corners are read only where
-    ``computed (O, F)``: a pair the search reaches that is not is set in ``missing (O, F)``, and so is every
-    pair it could read after it for that object, whose result stays -2 (unknown; see `LazyCorners`,
-    which computes those and runs the search again for them). A pair is a contact when the
-    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
-    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. Per chunk of
-    `CONTACT_CHUNK` steps, a pair whose swept extents are apart is skipped whole. NC is the case D = 1 with
-    no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``whole_extents (O, 5)``:
+    their `centre_extents`; ``extent (O, C, 4)``: their `contact_extents` for these T steps, frame offsets
+    and ego radius where ``extent_known (O,)``, the others computed here where a row needs them (and
+    marked). Corners are read only where ``slot (O, F)`` is >= 0, at ``corners[slot]``: a pair the search
+    reaches that has none is requested (`_request`), and so is every pair it could read after it for that
+    object, whose result stays -2 (unknown; see `LazyCorners`, which computes those and runs the search
+    again for them). A pair is a contact when the bounding circles meet (1e-6 m margin) and the rectangles
+    share a point (`rectangles_overlap`); the moved box is ``corner + velocity * offset``, rounded as the
+    vectorised form rounds it. An object whose centres' box over all frames, grown as the extents are, is
+    apart from the box of all the row's moved centres is skipped whole (most of a crop's objects: their
+    chunk extents are never computed), and per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents
+    are apart. Both boxes only grow what the circle test accepts (rounding is monotone), so neither skips
+    a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
+    0.9 s."""
     num_rows, num_steps = ego_centres.shape[:2]
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     moved = np.empty((4, 2))
     swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
+    swept_all = np.empty(4)  # theirs over all chunks
     for r in range(num_rows):
         g = group[r]
         num_objects = object_start[g + 1] - object_start[g]
@@ -299,10 +362,26 @@ def first_box_contacts(
                     y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
                     swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
                     swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
+        swept_all[0], swept_all[1] = swept[:, 0].min(), swept[:, 1].min()
+        swept_all[2], swept_all[3] = swept[:, 2].max(), swept[:, 3].max()
         for n in range(num_objects):
             if out[r, n] != -2:
                 continue
             o = object_start[g] + n
+            whole = whole_extents[o]
+            reach = whole[4] + ego_radius + 1e-3
+            if (
+                swept_all[2] < whole[0] - reach
+                or whole[2] + reach < swept_all[0]
+                or swept_all[3] < whole[1] - reach
+                or whole[3] + reach < swept_all[1]
+            ):
+                out[r, n] = -1
+                continue
+            if not extent_known[o]:
+                object_contact_extent(centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets,
+                                      extent[o])  # fmt: skip
+                extent_known[o] = True
             found, unknown = -1, False
             for c in range(num_chunks):
                 box = extent[o, c]
@@ -326,8 +405,8 @@ def first_box_contacts(
                         reach = ego_radius + radius[o, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
-                        if not computed[o, f]:
-                            missing[o, f] = True
+                        if slot[o, f] < 0:
+                            _request(slot, requests, o, f)
                             unknown = True
                             continue
                         if unknown:
@@ -335,7 +414,7 @@ def first_box_contacts(
                         for v in range(4):
                             moved[v, 0] = ego_boxes[r, t, v, 0] + vx
                             moved[v, 1] = ego_boxes[r, t, v, 1] + vy
-                        if _rectangle_pair_overlaps(moved, corners[o, f]):
+                        if _rectangle_pair_overlaps(moved, corners[slot[o, f]]):
                             found = t * num_offsets + d
                             break
                     if found >= 0:
@@ -586,19 +665,14 @@ _BOUND_SLACK = 1e-9  # rounding of the bound: a pair is skipped only when it is 
 _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradii of the reach test
 
 
-@njit(cache=True)
-def centre_extents(centres, radius, usable):
+def centre_extents(centres: np.ndarray, radius: np.ndarray, usable: np.ndarray) -> np.ndarray:
     """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
-    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes`."""
-    out = np.empty((len(usable), 5))
-    for o in range(len(usable)):
-        out[o, :2], out[o, 2:4], out[o, 4] = np.inf, -np.inf, 0.0
-        for f in range(usable.shape[1]):
-            if usable[o, f]:
-                out[o, 0], out[o, 2] = min(out[o, 0], centres[o, f, 0]), max(out[o, 2], centres[o, f, 0])
-                out[o, 1], out[o, 3] = min(out[o, 1], centres[o, f, 1]), max(out[o, 3], centres[o, f, 1])
-                out[o, 4] = max(out[o, 4], radius[o, f])
-    return out
+    its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes` and
+    `first_box_contacts` (a pack takes them in its compiled pass over the boxes, `pack._object_major`)."""
+    low = np.where(usable[..., None], centres, np.inf).min(axis=1, initial=np.inf)
+    high = np.where(usable[..., None], centres, -np.inf).max(axis=1, initial=-np.inf)
+    widest = np.where(usable, radius, 0.0).max(axis=1, initial=0.0)
+    return np.concatenate([low, high, widest[:, None]], axis=1)
 
 
 @njit(cache=True)
@@ -616,19 +690,19 @@ def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[floa
 
 @njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, computed, missing, centres, radius, usable, extents,
+    ego_corners, ego_centres, ego_radius, corners, slot, requests, centres, radius, usable, extents,
     object_start, group, distance, step, nearest,
 ):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
     of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
-    ``corners (O, F, 4, 2)``, read only where ``computed (O, F)``, ``centres (O, F, 2)``, circumradii
+    ``corners (M, 4, 2)``, read at ``slot (O, F)`` where it is >= 0, ``centres (O, F, 2)``, circumradii
     ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
     ``object_start[g]:object_start[g + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for
     the rows whose step is -2 (the others are kept), returned: the distance (inf where there is no
     object), its step and object (the index in the scene; -1 there); of equal distances, the earliest step
-    and then the lowest object. A row that reaches a pair whose corners are not computed sets it in
-    ``missing (O, F)``, and every pair it could read after it, and keeps step -2 (unknown; see
+    and then the lowest object. A row that reaches a pair whose corners are not computed requests it
+    (`_request`), and every pair it could read after it, and keeps step -2 (unknown; see
     `LazyCorners`).
 
     Per row, the pair with the closest centres is measured first (found object by object, nearest centre
@@ -672,12 +746,12 @@ def nearest_boxes(
         if first_t < 0:
             distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
-        unknown = not computed[base + first_n, first_t]
+        unknown = slot[base + first_n, first_t] < 0
         if unknown:  # its distance is at most that of the centres, which lie in the boxes
-            missing[base + first_n, first_t] = True
+            _request(slot, requests, base + first_n, first_t)
             best = np.sqrt(closest) + _REACH_SLACK
         else:
-            best = rectangle_distance(ego_corners[r, first_t], corners[base + first_n, first_t])
+            best = rectangle_distance(ego_corners[r, first_t], corners[slot[base + first_n, first_t]])
         best_t, best_n = first_t, first_n
         for n in range(num_objects):
             reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
@@ -691,13 +765,13 @@ def nearest_boxes(
                 reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
                     continue
-                if not computed[base + n, t]:
-                    missing[base + n, t] = True
+                if slot[base + n, t] < 0:
+                    _request(slot, requests, base + n, t)
                     unknown = True
                     continue
                 if unknown:
                     continue
-                box = corners[base + n, t]
+                box = corners[slot[base + n, t]]
                 if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
                     continue
                 d = rectangle_distance(ego_corners[r, t], box)

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import LazyCorners, centre_extents, contact_extents
+from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines, SceneByScenePolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -43,10 +43,11 @@ class ScenePack:
     the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: LazyCorners  # (O, F, 4, 2) object corners, each computed where a metric first reads it
+    corners: LazyCorners  # the objects' corners, each computed where a metric first reads it
     centres: np.ndarray  # (O, F, 2)
     radius: np.ndarray  # (O, F) bounding-circle radius
     usable: np.ndarray  # (O, F) present and not a red-light token
+    centre_extents: np.ndarray  # (O, 5) `boxes.centre_extents`, which the searches prune with
     is_agent: np.ndarray  # (O,)
     stopped: np.ndarray  # (O,) static type, or an agent stopped at its first sighting
     types: np.ndarray  # (O,)
@@ -66,21 +67,22 @@ class ScenePack:
         """The most objects of one scene (at least 1): the width of per-row object results."""
         return max(int(np.diff(self.object_start).max()), 1)
 
-    def contact_extents(self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray) -> np.ndarray:
-        """`boxes.contact_extents` of the objects, kept per (ego radius, steps, frame offsets): NC and TTC
-        of a scene scored again reuse them."""
+    def contact_extents(
+        self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The store of `boxes.contact_extents` of the objects ``(O, C, 4)`` and which of them are known
+        ``(O,)``, which `first_box_contacts` fills where a row needs them (most objects of a crop are far
+        from every row), kept per (ego radius, steps, frame offsets): NC and TTC of a scene scored again
+        reuse them."""
         key = (ego_radius, num_steps, tuple(frame_offsets.tolist()))
         cached = self._contact_extents.get(key)
         if cached is None:
-            cached = self._contact_extents[key] = contact_extents(
-                self.centres, self.radius, self.usable, ego_radius, num_steps, frame_offsets
+            num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+            cached = self._contact_extents[key] = (
+                np.empty((len(self.usable), num_chunks, 4)),
+                np.zeros(len(self.usable), dtype=bool),
             )
         return cached
-
-    @cached_property
-    def centre_extents(self) -> np.ndarray:
-        """``(O, 5)`` `boxes.centre_extents` of the objects, which `nearest_boxes` prunes with."""
-        return centre_extents(self.centres, self.radius, self.usable)
 
     @cached_property
     def layer_masks(self) -> np.ndarray:
@@ -127,23 +129,24 @@ class ScenePack:
         centres = np.empty((object_start[-1], num_frames, 2))
         radius = np.empty((object_start[-1], num_frames))
         usable = np.empty((object_start[-1], num_frames), dtype=bool)
+        extents = np.empty((object_start[-1], 5))
+        first_speed = np.empty(object_start[-1])
         for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
-            parts = (centres[start:end], radius[start:end], usable[start:end])
-            _object_major(obs.boxes, obs.present, np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0, *parts)
+            red_light = np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0
+            parts = centres, radius, usable, extents, first_speed
+            _object_major(
+                obs.boxes, obs.present, obs.velocities, red_light, *(part[start:end] for part in parts)
+            )
         types = np.concatenate([obs.types for obs in observations])
         is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
-        first_speed = np.concatenate([obs.first_speed() for obs in observations])
         return {
             "scenes": list(scenes),
             # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
-            "corners": LazyCorners(
-                observations[0].boxes
-                if len(observations) == 1
-                else np.concatenate([obs.boxes for obs in observations], axis=1)
-            ),
+            "corners": LazyCorners([obs.boxes for obs in observations]),
             "centres": centres,
             "radius": radius,
             "usable": usable,
+            "centre_extents": extents,
             "is_agent": is_agent,
             "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
             "types": types,
@@ -183,21 +186,38 @@ class ScenePack:
 
 
 @njit(cache=True)
-def _object_major(frame_boxes, present, red_light, centres, radius, usable):
+def _object_major(frame_boxes, present, velocities, red_light, centres, radius, usable, extents, first_speed):
     """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
     bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
-    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; in one
-    pass (numpy's transposing copies of the records, then the columns, cost several times more). hypot is
-    most of the pass, and an object's size rarely changes: it is taken again only where it does."""
+    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; their
+    `boxes.centre_extents` ``(N, 5)`` (taken along, not in a second pass over the rows); and
+    ``first_speed (N,)``, the speed of ``velocities (F, N, 2)`` at each object's first sighting (frame 0
+    where it is never present), as `Observations.first_speed` gives it; in one pass (numpy's transposing
+    copies of the records, then the columns, cost several times more). hypot is most of the pass, and an
+    object's size rarely changes: it is taken again only where it does."""
     for n in range(frame_boxes.shape[1]):
         length = width = half_diagonal = np.nan
+        first = -1
+        low_x = low_y = np.inf
+        high_x = high_y = -np.inf
+        widest = 0.0
         for f in range(frame_boxes.shape[0]):
+            x, y = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
             usable[n, f] = present[f, n] and not red_light[n]
-            centres[n, f, 0], centres[n, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+            if first < 0 and present[f, n]:
+                first = f
+            centres[n, f, 0], centres[n, f, 1] = x, y
             if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
                 half_diagonal = math.hypot(length, width) / 2.0
             radius[n, f] = half_diagonal
+            if usable[n, f]:
+                low_x, high_x, low_y, high_y = min(low_x, x), max(high_x, x), min(low_y, y), max(high_y, y)
+                widest = max(widest, half_diagonal)
+        extents[n, 0], extents[n, 1], extents[n, 2] = low_x, low_y, high_x
+        extents[n, 3], extents[n, 4] = high_y, widest
+        first = max(first, 0)
+        first_speed[n] = math.hypot(velocities[first, n, 0], velocities[first, n, 1])
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:

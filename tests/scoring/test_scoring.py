@@ -8,10 +8,11 @@ import pytest
 
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import convex_distance, ego_coords
+from navsim_lite.geometry.boxes import centre_extents, convex_distance, ego_coords
+from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
-from navsim_lite.scoring.pack import ScenePack, scene_pack
+from navsim_lite.scoring.pack import ScenePack, _object_major, scene_pack
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR
@@ -120,13 +121,18 @@ def test_a_batch_of_scenes_with_different_object_counts_scores_every_field_as_ea
     assert len(set(counts)) > 1  # ragged, so the offsets are exercised
     plans = [np.stack([plan, plan * np.array([1.4, 1.0, 1.0])]) for _, _, plan, _ in setups]
     batched = score_scenes([s[1] for s in setups], plans, [s[3] for s in setups])
-    for (_, scene, _, reference), plan, result in zip(setups, plans, batched, strict=True):
+    # the same scenes in the other order (fresh, so nothing is cached): each scene's objects at other offsets
+    # of the batch's object arrays and corner store, each still read from its own scene's boxes
+    fresh = [_setup(load_case, n) for n in reversed(names)]
+    reordered = score_scenes([s[1] for s in fresh], plans[::-1], [s[3] for s in fresh])[::-1]
+    for (_, scene, _, reference), plan, result, other in zip(setups, plans, batched, reordered, strict=True):
         alone = score_plans(ScoringScene.from_case(load_case(scene.name), scene.name), plan, 0.5, reference)
-        for name, value in vars(alone).items():
-            if isinstance(value, np.ndarray):
-                assert np.array_equal(getattr(result, name), value, equal_nan=value.dtype.kind == "f"), name
-        assert result.clearance_object == alone.clearance_object
-        assert repr(result.explanations) == repr(alone.explanations)
+        for got in (result, other):
+            for name, value in vars(alone).items():
+                if isinstance(value, np.ndarray):
+                    assert np.array_equal(getattr(got, name), value, equal_nan=value.dtype.kind == "f"), name
+            assert got.clearance_object == alone.clearance_object
+            assert repr(got.explanations) == repr(alone.explanations)
     assert any(e for r in batched for row in r.explanations for e in row)  # some contact is explained
 
 
@@ -165,11 +171,19 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
 
 def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
-    bit for bit: centres, half-diagonal radii (of sizes that change too), and usable = present and not a
-    red-light token."""
+    bit for bit: centres, half-diagonal radii (of sizes that change too), usable = present and not a
+    red-light token, the centre extents the searches prune with, and the speed at the first sighting (of
+    objects first seen late or never) that decides "stopped"."""
     scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
     scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
     scenes[1].observations.present[::3, -1] = False
+    scenes[0].observations.present[:, 0] = False  # never seen: its frame-0 speed decides
+    scenes[1].observations.present[:4, 0] = False  # first seen at frame 4, stopped before
+    for scene in scenes:
+        scene.observations.velocities[:] = 1.0
+    scenes[0].observations.velocities[0, 0] = (0.03, 0.039)
+    scenes[1].observations.velocities[:4, 0] = 0.0
+    scenes[1].observations.velocities[4, 0] = (0.06, 0.01)
     scenes[0].observations.boxes[5:, 0, 3] += 0.5  # a size that changes (hypot is taken once per size)
     scenes[0].observations.boxes[9:, 0, 4] -= 0.25
     pack = ScenePack.build(scenes)
@@ -180,6 +194,23 @@ def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     assert np.array_equal(pack.radius, np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)
     assert np.array_equal(pack.usable, present & ~red[:, None]) and pack.usable.flags.c_contiguous
     assert red.sum() == 1 and not present.all()
+    assert np.array_equal(pack.centre_extents, centre_extents(pack.centres, pack.radius, pack.usable))
+    first_speed = np.concatenate([scene.observations.first_speed() for scene in scenes])
+    assert np.array_equal(pack.stopped, ~pack.is_agent | (first_speed <= STOPPED_TRACK_SPEED))
+    assert np.array_equal(first_speed <= STOPPED_TRACK_SPEED, [True, False])
+    for scene, start in zip(scenes, pack.object_start, strict=False):  # the kernel's own speeds, bit for bit
+        obs, count = scene.observations, len(scene.observations.tokens)
+        parts = (
+            np.empty((count, obs.num_frames, 2)),
+            np.empty((count, obs.num_frames)),
+            np.empty((count, obs.num_frames), dtype=bool),
+            np.empty((count, 5)),
+        )
+        speed = np.empty(count)
+        _object_major(obs.boxes, obs.present, obs.velocities, np.zeros(count, dtype=bool), *parts, speed)
+        assert np.array_equal(speed, obs.first_speed()) and np.array_equal(
+            parts[0], pack.centres[start : start + count]
+        )
 
 
 def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_case, monkeypatch):
