@@ -36,15 +36,17 @@ SCORER_RASTER_MIN_POINTS = 16384
 # m, cell of the scorer's candidate grid (`_build_grid`): against 4 m cells, a quarter less time in the
 # ego-area pass for four times the cells (a few kB more per metric-cache entry)
 GRID_CELL_M = 2.0
-# A cell near a polygon's boundary also says which of its 4 x 4 sub-cells are wholly inside and which the
-# boundary passes near: only points in those take the exact test (a quarter to a half of the exact tests
-# of 2 m cells on our scenes). Each (cell, polygon) entry of the grid is one int64 word (`_grid_word`).
-GRID_SUBDIVISIONS = 4
+# A cell near a polygon's boundary also says which of its 2 x 2 sub-cells are wholly inside and which the
+# boundary passes near: only points in those take the exact test (half to two thirds of the exact tests of
+# 2 m cells on our scenes; the grid's build of a nuScenes crop 0.8 -> 2 ms). 4 x 4 sub-cells leave a third,
+# about 10 us less per scored scene, for a build of 3.5 ms, paid once per metric-cache entry and by every
+# scene scored without one. Each (cell, polygon) entry is one int64 word (below).
+GRID_SUBDIVISIONS = 2
 _UNKNOWN, _OUTSIDE, _INSIDE = 0, 1, 2
-# The word of a grid entry: sub-cells wholly inside (bits 0-15, sub-cell 4 * row + col; all 16 for a cell
-# wholly inside), sub-cells near the boundary (bits 16-31), the polygon's roles (bit 32 + `MAP_MASKS`
-# index: lane, drivable, on-route, intersection) and its index (bits 40-62): what the ego-area pass reads
-# of an entry, in one load.
+# The word of a grid entry: sub-cells wholly inside (bits 0-15, sub-cell GRID_SUBDIVISIONS * row + col;
+# all 16 for a cell wholly inside), sub-cells near the boundary (bits 16-31), the polygon's roles (bit 32 +
+# `MAP_MASKS` index: lane, drivable, on-route, intersection) and its index (bits 40-62): what the ego-area
+# pass reads of an entry, in one load.
 _NEAR_SHIFT, _ROLE_SHIFT, _POLYGON_SHIFT = 16, 32, 40
 _ALL_SUB_CELLS = (1 << 16) - 1
 SLABS = 32  # bands per polygon; a point's exact test only visits the edges of its band
@@ -625,10 +627,9 @@ def _area_flags(coords, rear_axles, group, bounds, bands, grid, rasters, use_ras
                 cell = grid_base[g] + int(row) * grid_width[g] + int(col)
                 # the point's sub-cell (clamped: with a cell that is not a power of two the two floors may
                 # disagree by a rounding, and each sub-cell's class holds a margin beyond it)
-                sub_col = min(max(int(np.floor((px - grid_origin[g, 0]) / (grid_cell / sub))) - sub * int(col), 0),
-                              sub - 1)  # fmt: skip
-                sub_row = min(max(int(np.floor((py - grid_origin[g, 1]) / (grid_cell / sub))) - sub * int(row), 0),
-                              sub - 1)  # fmt: skip
+                sub_col = int(np.floor((px - grid_origin[g, 0]) / (grid_cell / sub))) - sub * int(col)
+                sub_row = int(np.floor((py - grid_origin[g, 1]) / (grid_cell / sub))) - sub * int(row)
+                sub_col, sub_row = min(max(sub_col, 0), sub - 1), min(max(sub_row, 0), sub - 1)
                 sub_bit = 1 << (sub_row * sub + sub_col)
                 on_drivable = False
                 for e in range(cell_start[cell], cell_start[cell + 1]):
