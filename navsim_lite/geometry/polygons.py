@@ -557,13 +557,14 @@ def _build_grid(bounds, masks, cell, edges, edge_start, edge_count, swap):
                 if sweep == 0:
                     _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y, cell,
                                local)  # fmt: skip
-                elif (local == _UNKNOWN).any():
-                    sub_classes = np.empty((local.shape[0] * sub, local.shape[1] * sub), dtype=np.uint8)
-                    _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y,
-                               cell / sub, sub_classes, local, sub)  # fmt: skip
-                polygon = k << _POLYGON_SHIFT
-                for role in range(4):
-                    polygon |= int(masks[role, g, k]) << (_ROLE_SHIFT + role)
+                else:
+                    if (local == _UNKNOWN).any():
+                        sub_classes = np.empty((local.shape[0] * sub, local.shape[1] * sub), dtype=np.uint8)
+                        _rasterise(edges, edge_start[flat], edge_count[flat], swap[flat], local_x, local_y,
+                                   cell / sub, sub_classes, local, sub)  # fmt: skip
+                    polygon = k << _POLYGON_SHIFT
+                    for role in range(4):
+                        polygon |= int(masks[role, g, k]) << (_ROLE_SHIFT + role)
                 for row in range(r0, r1 + 1):
                     for col in range(c0, c1 + 1):
                         found = local[row - r0, col - c0]

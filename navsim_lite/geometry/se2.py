@@ -71,9 +71,9 @@ def rotate_vectors(vectors: np.ndarray, angle: np.ndarray | float) -> np.ndarray
 
 
 @njit(cache=True)
-def _fused_multiply_add_scalar(a: float, b: float, c: float) -> float:
-    """``a * b + c`` rounded once (an FMA), emulated: Dekker's exact product ``a * b = p + e``, then
-    Knuth's two-sum of ``p + c``."""
+def fused_multiply_add(a, b, c):
+    """``a * b + c`` rounded once (an FMA), emulated (floats, or arrays elementwise): Dekker's exact
+    product ``a * b = p + e``, then Knuth's two-sum of ``p + c``."""
     p = a * b
     split = 134217729.0  # 2**27 + 1
     t = split * a
@@ -89,17 +89,11 @@ def _fused_multiply_add_scalar(a: float, b: float, c: float) -> float:
     return s + (t + e)
 
 
-@vectorize(["float64(float64, float64, float64)"], cache=True)
-def fused_multiply_add(a, b, c):
-    """``a * b + c`` rounded once (an FMA), emulated with error-free transformations; elementwise."""
-    return _fused_multiply_add_scalar(a, b, c)
-
-
 @njit(cache=True, error_model="numpy")
 def _heading_cosine_scalar(pose_x, pose_y, cos, sin, point_x, point_y):
     dx, dy = point_x - pose_x, point_y - pose_y
-    norm = np.sqrt(_fused_multiply_add_scalar(dy, dy, dx * dx))
-    return _fused_multiply_add_scalar(sin, dy / norm, cos * (dx / norm))
+    norm = np.sqrt(fused_multiply_add(dy, dy, dx * dx))
+    return fused_multiply_add(sin, dy / norm, cos * (dx / norm))
 
 
 @vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)

@@ -2,7 +2,7 @@
 
 Everything here depends on the scenes only, never on the proposals, so it is computed once per scene and
 cached on it (`scene_pack`); a batch of scenes packs all their objects in one pass, keeps each scene's
-polygons as they are (queried scene by scene) and concatenates their centrelines and masks
+polygons and centreline as they are (queried scene by scene) and concatenates their layer masks
 (`ScenePack.build`).
 """
 

@@ -185,7 +185,7 @@ class ProposalRows:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""
         s = self.row_scene[row]
         return str(self.pack.tokens[s][obj]), _TYPE_NAMES[
-            int(self.pack.types[self.pack.object_start[s] + obj])
+            int(self.pack.types[self.pack.object_index(s, obj)])
         ]
 
 
