@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import gc
 import json
 import os
 import shutil
@@ -70,6 +71,9 @@ def _inputs(case: dict):
 
 
 def _timed(fn) -> float:
+    """Wall seconds of ``fn()``, after a full garbage collection (as the official timing collects before
+    each case: a collection inside the timed call would be charged to whichever call met it)."""
+    gc.collect()
     start = time.perf_counter()
     fn()
     return time.perf_counter() - start
@@ -91,36 +95,40 @@ class EntryScenes:
 
     def load(self) -> tuple[list, float]:
         """The loaded scenes and the seconds (CPU) their loading took."""
+        loaded = [self.load_one(i) for i in range(len(self.paths))]
+        return [scene for scene, _ in loaded], sum(seconds for _, seconds in loaded)
+
+    def load_one(self, index: int):
+        """Scene ``index`` loaded, and the seconds (CPU) its loading took."""
         from navsim_lite.cache.metric_cache import load_entry
 
         start = time.process_time()
-        scenes = [load_entry(path).scoring_scene for path in self.paths]
-        return scenes, time.process_time() - start
+        scene = load_entry(self.paths[index]).scoring_scene
+        return scene, time.process_time() - start
 
 
 def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dict[str, float]:
-    """Best total seconds over ``repeats`` for scoring each case alone: "entry", first time with the scene's
-    structures from its cache entry (what eval does); "scratch", first time with the structures built in
-    the call (fresh scenes: the parse is not timed, the per-scene packing is); "warm", the same scenes
-    again; and "load", loading the entries (CPU seconds)."""
+    """Best total seconds over ``repeats`` for scoring each case alone, each in a timed call of its own
+    (`_timed`) as the official timing times each case: "entry", first time with the scene's structures
+    from its cache entry, loaded (untimed) just before, as eval loads a token's entry and as the official
+    timing builds each case's inputs just before scoring it; "scratch", first time with the structures
+    built in the call (fresh scenes: the parse is not timed, the per-scene packing is); "warm", the same
+    scenes again; and "load", loading the entries (CPU seconds)."""
     from navsim_lite.scoring import score_plans
 
     parsed = [_inputs(case) for case in cases]
     best = dict.fromkeys(("entry", "scratch", "warm", "load"), np.inf)
     for _ in range(repeats):
-        loaded, load_s = entries.load()
-        runs = {
-            "entry": [(s, p, r) for s, (_, p, r) in zip(loaded, parsed, strict=True)],
-            "scratch": copy.deepcopy(parsed),
-        }
-        best["load"] = min(best["load"], load_s)
-        for kind, inputs in runs.items():
-            best[kind] = min(
-                best[kind], _timed(lambda f=inputs: [score_plans(s, p, 0.5, r) for s, p, r in f])
-            )
-        best["warm"] = min(
-            best["warm"], _timed(lambda f=runs["scratch"]: [score_plans(s, p, 0.5, r) for s, p, r in f])
-        )
+        total = dict.fromkeys(best, 0.0)
+        for i, (_, plans, reference) in enumerate(parsed):
+            scene, load_s = entries.load_one(i)
+            total["load"] += load_s
+            total["entry"] += _timed(lambda s=scene, p=plans, r=reference: score_plans(s, p, 0.5, r))
+        fresh = copy.deepcopy(parsed)
+        for kind in ("scratch", "warm"):
+            for scene, plans, reference in fresh:
+                total[kind] += _timed(lambda s=scene, p=plans, r=reference: score_plans(s, p, 0.5, r))
+        best = {kind: min(best[kind], total[kind]) for kind in best}
     return best
 
 

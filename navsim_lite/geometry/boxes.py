@@ -66,13 +66,15 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
 
 
 @njit(cache=True)
-def _corners_of_picked(picked, cos, sin, corners):
-    """`corners_of_boxes` of boxes ``picked (M, >=5)`` into ``corners (M, 4, 2)``, given numpy's ``cos`` and
-    ``sin`` ``(2, M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
+def _store_corners(picked, cos, sin, corners, first, slot, objects, frames):
+    """`corners_of_boxes` of boxes ``picked (M, >=5)``, pairs ``(objects, frames)`` ``(M,)``, into ``corners
+    [first:first + M]``, each pair's slot set to its row, given numpy's ``cos`` and ``sin`` ``(2, M)`` of
+    their headings (row 0) and headings + pi / 2 (row 1)."""
     for i in range(len(picked)):
         box = picked[i]
-        _corners_into(corners[i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i], box[3] / 2.0,
-                      box[4] / 2.0)  # fmt: skip
+        _corners_into(corners[first + i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
+                      box[3] / 2.0, box[4] / 2.0)  # fmt: skip
+        slot[objects[i], frames[i]] = first + i
 
 
 NOT_COMPUTED, REQUESTED = -1, -2  # `LazyCorners.slot` of a pair without corners; < 0 both
@@ -130,23 +132,30 @@ class LazyCorners:
         ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
         `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
         objects, frames = np.divmod(pairs, self.slot.shape[1])
-        bounds = np.searchsorted(objects, self.object_start)
-        scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
         # each pair's row in its scene's boxes seen as (F * N_s, >=5): one take per scene, not a 2-D gather
-        rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
-        picked = np.concatenate([
-            boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
-            for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True) if high > low
-        ])  # fmt: skip
-        headings = picked[:, 2]
-        angles = np.stack([headings, headings + _HALF_PI])  # the lateral angle as `box_corners` takes it
+        if len(self.scene_boxes) == 1:  # a scene scored alone: no scene runs to find
+            boxes = self.scene_boxes[0]
+            picked = boxes.reshape(-1, boxes.shape[-1]).take(frames * boxes.shape[1] + objects, axis=0)
+        else:
+            bounds = np.searchsorted(objects, self.object_start)
+            scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
+            rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
+            picked = np.concatenate([
+                boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
+                for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True)
+                if high > low
+            ])  # fmt: skip
+        angles = np.empty((2, len(pairs)))
+        angles[0] = picked[:, 2]
+        np.add(picked[:, 2], _HALF_PI, out=angles[1])  # the lateral angle as `box_corners` takes it
         first, end = self.num_computed, self.num_computed + len(pairs)
         if end > len(self.corners):
             grown = np.empty((max(end, 2 * len(self.corners)), 4, 2))
             grown[:first] = self.corners[:first]
             self.corners = grown
-        _corners_of_picked(picked, np.cos(angles), np.sin(angles), self.corners[first:end])
-        self.slot[objects, frames] = np.arange(first, end, dtype=np.int32)
+        _store_corners(
+            picked, np.cos(angles), np.sin(angles), self.corners, first, self.slot, objects, frames
+        )
         self.num_computed = end
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:

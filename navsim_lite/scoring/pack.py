@@ -21,10 +21,12 @@ from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, 
 from navsim_lite.geometry.polylines import PackedPolylines, SceneByScenePolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.map import DRIVABLE_LAYERS, LANE_LAYERS, FlatPolygons, MapLayer
-from navsim_lite.scene.tracks import AGENT_TYPES
+from navsim_lite.scene.tracks import AGENT_TYPES, TrackType
 from navsim_lite.scoring.scoring_scene import ScoringScene
 
 RED_LIGHT_TOKEN = "red_light"  # NAVSIM skips any observation whose token contains this
+# whether each track type is an agent, then False for any other value (a lookup: np.isin costs ~20 us)
+_IS_AGENT_TYPE = np.isin(np.arange(len(TrackType) + 1), [int(t) for t in AGENT_TYPES])
 
 
 # The polygon layer masks, in the order `PackedPolygons.area_flags` and its grid read them.
@@ -138,7 +140,7 @@ class ScenePack:
                 obs.boxes, obs.present, obs.velocities, red_light, *(part[start:end] for part in parts)
             )
         types = np.concatenate([obs.types for obs in observations])
-        is_agent = np.isin(types, [int(t) for t in AGENT_TYPES])
+        is_agent = _IS_AGENT_TYPE[np.where((types >= 0) & (types < len(TrackType)), types, len(TrackType))]
         return {
             "scenes": list(scenes),
             # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
