@@ -71,9 +71,6 @@ def _inputs(case: dict):
 
 
 def _timed(fn) -> float:
-    """Wall seconds of ``fn()``, after a full garbage collection (as the official timing collects before
-    each case: a collection inside the timed call would be charged to whichever call met it)."""
-    gc.collect()
     start = time.perf_counter()
     fn()
     return time.perf_counter() - start
@@ -108,26 +105,27 @@ class EntryScenes:
 
 
 def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dict[str, float]:
-    """Best total seconds over ``repeats`` for scoring each case alone, each in a timed call of its own
-    (`_timed`) as the official timing times each case: "entry", first time with the scene's structures
-    from its cache entry, loaded (untimed) just before, as eval loads a token's entry and as the official
-    timing builds each case's inputs just before scoring it; "scratch", first time with the structures
-    built in the call (fresh scenes: the parse is not timed, the per-scene packing is); "warm", the same
-    scenes again; and "load", loading the entries (CPU seconds)."""
+    """Best total seconds over ``repeats`` for scoring each case alone, each prepared as the official timing
+    prepares its cases (a garbage collection, then the case's inputs made, then the timed call): "entry",
+    first time with the scene's structures from its cache entry, loaded just before (as eval loads a
+    token's entry); "scratch", first time with the structures built in the call (a fresh copy of the
+    parsed scene made just before: the parse is not timed, the per-scene packing is); "warm", the same
+    scene again right after; and "load", loading the entries (CPU seconds)."""
     from navsim_lite.scoring import score_plans
 
     parsed = [_inputs(case) for case in cases]
     best = dict.fromkeys(("entry", "scratch", "warm", "load"), np.inf)
     for _ in range(repeats):
         total = dict.fromkeys(best, 0.0)
-        for i, (_, plans, reference) in enumerate(parsed):
-            scene, load_s = entries.load_one(i)
+        for i, (scene, plans, reference) in enumerate(parsed):
+            gc.collect()
+            loaded, load_s = entries.load_one(i)
             total["load"] += load_s
-            total["entry"] += _timed(lambda s=scene, p=plans, r=reference: score_plans(s, p, 0.5, r))
-        fresh = copy.deepcopy(parsed)
-        for kind in ("scratch", "warm"):
-            for scene, plans, reference in fresh:
-                total[kind] += _timed(lambda s=scene, p=plans, r=reference: score_plans(s, p, 0.5, r))
+            total["entry"] += _timed(lambda s=loaded, p=plans, r=reference: score_plans(s, p, 0.5, r))
+            gc.collect()
+            fresh = copy.deepcopy(scene)
+            for kind in ("scratch", "warm"):
+                total[kind] += _timed(lambda s=fresh, p=plans, r=reference: score_plans(s, p, 0.5, r))
         best = {kind: min(best[kind], total[kind]) for kind in best}
     return best
 
@@ -140,6 +138,7 @@ def _batched_cold(cases: list[dict], repeats: int, entries: EntryScenes | None =
     parsed = [_inputs(case) for case in cases]
     best = np.inf
     for _ in range(repeats):
+        gc.collect()
         scenes, plans, references = zip(*copy.deepcopy(parsed), strict=True)
         if entries is not None:
             scenes = entries.load()[0]
@@ -166,6 +165,7 @@ def _proposals(case: dict, plans: np.ndarray, repeats: int):
     scene, _, reference = _inputs(case)
     cold = warm = np.inf
     for _ in range(repeats):
+        gc.collect()
         fresh = copy.deepcopy(scene)
         start = time.perf_counter()
         result = score_plans(fresh, plans, 0.5, reference, semantics="batch", explain=False)
