@@ -25,7 +25,8 @@ Realistic cases come from `navsim-lite eval` runs through `navsim-lite scenes ex
     .venv/bin/python bench/bench_scoring.py cases/real-nuscenes cases/real-ngsim cases/synthetic --oracle ORACLE
 
 Times are wall clock of one process on one core (numba and BLAS single-threaded); on a shared machine
-compare ratios measured in one run, not absolute figures across runs.
+compare ratios measured in one run, not absolute figures across runs. Each timed call is prepared as the
+official timing prepares each case: a garbage collection, then the call's inputs made, then the call.
 """
 
 from __future__ import annotations
