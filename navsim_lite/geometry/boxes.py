@@ -133,18 +133,13 @@ class LazyCorners:
         `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
         objects, frames = np.divmod(pairs, self.slot.shape[1])
         # each pair's row in its scene's boxes seen as (F * N_s, >=5): one take per scene, not a 2-D gather
-        if len(self.scene_boxes) == 1:  # a scene scored alone: no scene runs to find
-            boxes = self.scene_boxes[0]
-            picked = boxes.reshape(-1, boxes.shape[-1]).take(frames * boxes.shape[1] + objects, axis=0)
-        else:
-            bounds = np.searchsorted(objects, self.object_start)
-            scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
-            rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
-            picked = np.concatenate([
-                boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
-                for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True)
-                if high > low
-            ])  # fmt: skip
+        bounds = np.searchsorted(objects, self.object_start)
+        scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
+        rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
+        picked = np.concatenate([
+            boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
+            for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True) if high > low
+        ])  # fmt: skip
         angles = np.empty((2, len(pairs)))
         angles[0] = picked[:, 2]
         np.add(picked[:, 2], _HALF_PI, out=angles[1])  # the lateral angle as `box_corners` takes it
