@@ -97,7 +97,7 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
         return MetricOutput(np.ones(rows.num_rows), [], {"time_to_at_fault_collision_s": nothing})
     t_idx = first_step[p_idx, n_idx]
     o_idx = pack.object_index(row_scene[p_idx], n_idx)
-    corners = pack.corners.at(o_idx, t_idx)
+    corners = pack.objects.at(o_idx, t_idx)
     angle = relative_angle(states[p_idx, t_idx, :3], polygon_centroid(corners))
     front = segment_overlaps_convex(
         coords[p_idx, t_idx, FRONT_LEFT], coords[p_idx, t_idx, FRONT_RIGHT], corners

@@ -80,7 +80,7 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
     t_idx = first_flat[p_idx, n_idx] // d
     frame = t_idx + offsets[first_flat[p_idx, n_idx] % d]
     angle = relative_angle(
-        states[p_idx, t_idx, :3], pack.corners.centroids_at(pack.object_index(row_scene[p_idx], n_idx), frame)
+        states[p_idx, t_idx, :3], pack.objects.centroids_at(pack.object_index(row_scene[p_idx], n_idx), frame)
     )
     risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
     first_violates = np.zeros(first_flat.shape, dtype=bool)

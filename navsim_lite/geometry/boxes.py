@@ -7,6 +7,8 @@ round the same way.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -77,7 +79,7 @@ def _store_corners(picked, cos, sin, corners, first, slot, objects, frames):
         slot[objects[i], frames[i]] = first + i
 
 
-NOT_COMPUTED, REQUESTED = -1, -2  # `LazyCorners.slot` of a pair without corners; < 0 both
+NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair / `LazyObjects.row` of an object not made yet
 
 
 @njit(cache=True)
@@ -90,34 +92,122 @@ def _request(slot, requests, o: int, f: int) -> None:
         requests[requests[0]] = o * slot.shape[1] + f
 
 
-class LazyCorners:
-    """The corners of the boxes of one or more scenes, each given frame-major, ``(F, N_s, >=5)`` (x, y,
-    heading, length, width per frame and object: a scene's observations as they are, none copied or
-    joined), its objects numbered after the previous scenes' (O in all), each computed on first use: a
-    scene's scoring reads those of the few (object, frame) pairs near the ego paths, not all O x F, and the
-    trig is most of a box's cost. Bit for bit what `corners_of_boxes` gives for all of them (numpy's trig
-    rounds element by element, whatever the array around it; the arithmetic is per box). Computed corners
-    stay, so a scene scored again computes only what it had not read.
+@njit(cache=True)
+def _object_row(objects, o: int) -> int:
+    """The row of object o's centres and radii in the store ``objects`` (`LazyObjects.arrays`): made here
+    where the store holds the boxes of its only scene, else listed once in its object requests (count at
+    index 0, then the objects) and marked `REQUESTED`: -1, to be made before the search runs again."""
+    row, made, centres, radius, usable, requests, boxes = objects[3:]
+    if row[o] >= 0:
+        return row[o]
+    if boxes.shape[1] == 0:  # several scenes: their boxes are apart, `LazyObjects.read_by` makes it
+        if row[o] == NOT_COMPUTED:
+            row[o] = REQUESTED
+            requests[0] += 1
+            requests[requests[0]] = o
+        return -1
+    _make_row(boxes, usable[o], o, made[0], centres, radius)
+    row[o] = made[0]
+    made[0] += 1
+    return row[o]
 
-    Compact: ``corners (M, 4, 2)`` holds the computed ones in the order computed (rows beyond them are
-    spare capacity) and ``slot (O, F)`` says where each pair's are, < 0 where they are not computed. A
-    batch of 60 scenes has ~5,000 objects x 51 frames and reads ~5,000 pairs: a full ``(O, F, 4, 2)`` store
-    would be 30 MB read at scattered places, its boxes joined into one array first (13 MB copied), and the
-    searches' misses found by scanning an ``(O, F)`` mask (numpy's 2-D nonzero, ~0.7 ms a pass)."""
 
-    def __init__(self, scene_boxes: list[np.ndarray], capacity: int = 256):
-        self.scene_boxes = scene_boxes
+@njit(cache=True)
+def _search_arrays(objects):
+    """What a search reads of the store ``objects`` (`LazyObjects.arrays`): ``corners, slot, requests``
+    (of pairs) and the object rows' ``centres, radius`` and ``usable (O, F)``; rows through `_object_row`."""
+    return objects[0], objects[1], objects[2], objects[5], objects[6], objects[7]
+
+
+@njit(cache=True)
+def _make_row(frame_boxes, usable, n: int, b: int, centres, radius) -> None:
+    """Row ``b`` of ``centres (B, F, 2)`` and ``radius (B, F)`` (half the diagonal; libm's hypot, which
+    numpy's calls too) from object n of a scene's boxes ``(F, N, >=5)``, at the frames where it is
+    ``usable (F,)`` (the searches read no other). hypot is most of the work, and an object's size rarely
+    changes: it is taken again only where it does."""
+    length = width = half_diagonal = np.nan
+    for f in range(frame_boxes.shape[0]):
+        if not usable[f]:
+            continue
+        centres[b, f, 0], centres[b, f, 1] = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+        if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
+            length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
+            half_diagonal = math.hypot(length, width) / 2.0
+        radius[b, f] = half_diagonal
+
+
+@njit(cache=True)
+def _make_rows(frame_boxes, usable, objects, base: int, row, made, centres, radius) -> None:
+    """`_make_row` of each of a scene's ``objects`` (their places in it, ``usable (O, F)`` of all the
+    store's objects), its objects numbered from ``base`` in the store."""
+    for n in objects:
+        _make_row(frame_boxes, usable[base + n], n, made[0], centres, radius)
+        row[base + n] = made[0]
+        made[0] += 1
+
+
+class LazyObjects:
+    """What the searches read of the boxes of one or more scenes, each given frame-major ``(F, N_s,
+    >=5)`` (x, y, heading, length, width per frame and object: its observations as they are, none copied
+    or joined), its objects numbered after the previous scenes' (O in all), with ``usable (O, F)``, the
+    frames where the metrics see each. A scene's scoring reads the few objects near the ego paths, not
+    all O, and of those the few (object, frame) pairs near them, so each part is made where a search
+    first reads it, and kept: a scene scored again makes only what it had not read.
+
+    Per object: its centres ``(F, 2)`` and bounding-circle radii ``(F,)`` (at its usable frames),
+    object-major rows of ``centres (O, F, 2)`` and ``radius (O, F)``, made in the order reached (``made
+    (1,)`` of them, compact, so the pages written are few) at ``row (O,)`` (< 0 where not made). A batch
+    of 60 scenes has ~5,000 objects: all their rows made up front was a fifth of its scoring time and most
+    of a first scoring's object cost. A search makes a row itself where the store holds one scene (its
+    boxes at hand), and requests it where the store holds several.
+
+    Per pair: its corners, bit for bit what `corners_of_boxes` gives for all of them (numpy's trig rounds
+    element by element, whatever the array around it; the arithmetic is per box). ``corners (M, 4, 2)``
+    holds those computed in the order computed (rows beyond them spare capacity) and ``slot (O, F)`` says
+    where each pair's are, < 0 where they are not: the trig is most of a box's cost, and a full ``(O, F,
+    4, 2)`` store would be 30 MB read at scattered places, its boxes joined into one array first (13 MB
+    copied)."""
+
+    def __init__(self, scene_boxes: list[np.ndarray], usable: np.ndarray, capacity: int = 256):
+        self.scene_boxes, self.usable = scene_boxes, usable
         self.object_start = np.concatenate([[0], np.cumsum([boxes.shape[1] for boxes in scene_boxes])])
-        num_frames = scene_boxes[0].shape[0]
-        self.slot = np.full((self.object_start[-1], num_frames), NOT_COMPUTED, dtype=np.int32)
+        num_objects, num_frames = usable.shape
+        self.row = np.full(num_objects, NOT_COMPUTED, dtype=np.int32)
+        self.made = np.zeros(1, dtype=np.int64)
+        # room for every object's rows: only the rows made are ever written, so only their pages are touched
+        self.centres = np.empty((num_objects, num_frames, 2))
+        self.radius = np.empty((num_objects, num_frames))
+        self.slot = np.full((num_objects, num_frames), NOT_COMPUTED, dtype=np.int32)
         self.corners = np.empty((capacity, 4, 2))
         self.num_computed = 0
-        self._requests = None  # the searches' list of pairs they reached without corners, made on first use
+        # the searches' lists of pairs and of objects they reached without them (count first, at most one
+        # request each): only the pages written are ever touched
+        self._requests = np.empty(self.slot.size + 1, dtype=np.int64)
+        self._object_requests = np.empty(num_objects + 1, dtype=np.int64)
+        # the boxes a search makes rows from: those of the only scene, else none (it requests them)
+        self._source = scene_boxes[0] if len(scene_boxes) == 1 else np.empty((num_frames, 0, 6))
 
     @property
     def computed(self) -> np.ndarray:
         """``(O, F)`` whether each pair's corners are computed."""
         return self.slot >= 0
+
+    def rows_of(self, objects: np.ndarray) -> np.ndarray:
+        """The rows ``(...)`` of ``objects`` (an index array), made where they are not."""
+        objects = np.asarray(objects)
+        todo = self.row[objects] < 0
+        if todo.any():
+            self._make_rows(np.unique(objects[todo]))
+        return self.row[objects]
+
+    def _make_rows(self, objects: np.ndarray) -> None:
+        """Make the rows of ``objects`` (distinct objects without rows, in ascending order), each scene's
+        from its own boxes."""
+        bounds = np.searchsorted(objects, self.object_start)
+        for s in np.flatnonzero(np.diff(bounds)):
+            base = self.object_start[s]
+            _make_rows(self.scene_boxes[s], self.usable, objects[bounds[s] : bounds[s + 1]] - base, base,
+                       self.row, self.made, self.centres, self.radius)  # fmt: skip
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
@@ -162,24 +252,34 @@ class LazyCorners:
         """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
         return polygon_centroid(self.at(objects, frames))
 
+    def arrays(self) -> tuple:
+        """What a search takes of the store, as one tuple: ``(corners, slot, requests, row, made, centres,
+        radius, usable, object_requests, boxes)``, the last the boxes it makes rows from (`_object_row`)."""
+        return (self.corners, self.slot, self._requests, self.row, self.made, self.centres, self.radius,
+                self.usable, self._object_requests, self._source)  # fmt: skip
+
     def read_by(self, kernel):
-        """``kernel(corners, slot, requests)``, a search that reads the corners of a pair only where its
-        slot is >= 0 and lists in ``requests`` (`_request`) each pair it reached without them
-        (`first_box_contacts`, `nearest_boxes`, which search again only what they left unknown): run until
-        it requests none, computing what it requested in between (twice at most where it requests all it
-        could read after a miss, as those do)."""
-        if self._requests is None:  # at most one request per pair; only the pages written are ever touched
-            self._requests = np.empty(self.slot.size + 1, dtype=np.int64)
+        """``kernel(arrays)`` of the store's `arrays`: a search that reads an object's rows through
+        `_object_row` and the corners of a pair only where its ``slot`` is >= 0, listing each pair it
+        reached without them in ``requests`` (`_request`) (`first_box_contacts`, `nearest_boxes`, which
+        search again only what they left unknown): run until it requests none, making what it requested in
+        between (twice at most where it requests all it could read after a miss, as those do; three times
+        for a store of several scenes, whose rows are requested too)."""
+        requests, object_requests = self._requests, self._object_requests
         while True:
-            self._requests[0] = 0
+            requests[0] = object_requests[0] = 0
             try:
-                result = kernel(self.corners, self.slot, self._requests)
-                count = self._requests[0]
-                if count == 0:
+                result = kernel(self.arrays())
+                if requests[0] == 0 and object_requests[0] == 0:
                     return result
-                self._compute_flat(np.sort(self._requests[1 : count + 1]))
-            except BaseException:  # a pair left marked requested would never be requested again
-                self.slot.flat[self._requests[1 : self._requests[0] + 1]] = NOT_COMPUTED
+                if object_requests[0]:
+                    self._make_rows(np.sort(object_requests[1 : object_requests[0] + 1]))
+                if requests[0]:
+                    self._compute_flat(np.sort(requests[1 : requests[0] + 1]))
+            except BaseException:  # a request left marked would never be made again
+                pairs, objects = requests[1 : requests[0] + 1], object_requests[1 : object_requests[0] + 1]
+                self.slot.flat[pairs[self.slot.flat[pairs] == REQUESTED]] = NOT_COMPUTED
+                self.row[objects[self.row[objects] == REQUESTED]] = NOT_COMPUTED
                 raise
 
 
@@ -286,8 +386,8 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
     (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
     frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
-    Objects as in `first_box_contacts`, which computes only those of the objects a row may reach
-    (`object_contact_extent`); this computes all of them."""
+    Objects object-major, ``centres (O, F, 2)``, ``radius (O, F)`` and ``usable (O, F)``; `first_box_contacts`
+    computes only those of the objects a row may reach (`object_contact_extent`), this all of them."""
     extent = np.empty((len(usable), (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK, 4))
     for o in range(len(usable)):
         object_contact_extent(
@@ -320,8 +420,7 @@ def object_contact_extent(centres, radius, usable, ego_radius, num_steps, frame_
 @njit(cache=True)
 def first_box_contacts(
     ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
-    corners, slot, requests, centres, radius, usable, whole_extents, object_start, group, extent, extent_known,
-    out,
+    objects, whole_extents, object_start, group, extent, extent_known, out,
 ):  # fmt: skip
     """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
     + d`` (-1: none, and beyond the scene's objects) at which the ego box of step t, moved by ``velocity[r,
@@ -329,22 +428,23 @@ def first_box_contacts(
     d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
     Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' concatenated (object-major, unpadded): ``corners (M, 4, 2)``,
-    ``centres (O, F, 2)``, bounding-circle ``radius (O, F)``, ``usable (O, F)``; scene g holds objects
-    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``; ``whole_extents (O, 5)``:
-    their `centre_extents`; ``extent (O, C, 4)``: their `contact_extents` for these T steps, frame offsets
-    and ego radius where ``extent_known (O,)``, the others computed here where a row needs them (and
-    marked). Corners are read only where ``slot (O, F)`` is >= 0, at ``corners[slot]``: a pair the search
-    reaches that has none is requested (`_request`), and so is every pair it could read after it for that
-    object, whose result stays -2 (unknown; see `LazyCorners`, which computes those and runs the search
-    again for them). A pair is a contact when the bounding circles meet (1e-6 m margin) and the rectangles
-    share a point (`rectangles_overlap`); the moved box is ``corner + velocity * offset``, rounded as the
-    vectorised form rounds it. An object whose centres' box over all frames, grown as the extents are, is
-    apart from the box of all the row's moved centres is skipped whole (most of a crop's objects: their
-    chunk extents are never computed), and per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents
-    are apart. Both boxes only grow what the circle test accepts (rounding is monotone), so neither skips
+    ``ego_radius``. Objects, all scenes' numbered in one sequence (O in all; scene g holds objects
+    ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``), in the store ``objects``
+    (`LazyObjects.arrays`): object o's centres, bounding-circle radii and usable frames at its row
+    (`_object_row`), pair (o, f)'s corners at ``corners[slot[o, f]]``, read only where ``slot (O, F)`` is
+    >= 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, 4)``: their `contact_extents`
+    for these T steps, frame offsets and ego radius where ``extent_known (O,)``, the others computed here
+    where a row needs them (and marked). An object whose row is requested, or a pair without corners
+    (requested, `_request`, with every pair it could read after it for that object), leaves the result -2
+    (unknown; `LazyObjects` makes those and runs the search again for them). A pair is a contact when the
+    bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
+    moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. An object whose
+    centres' box over all frames, grown as the extents are, is apart from the box of all the row's moved
+    centres is skipped whole (most of a crop's objects: their rows and chunk extents are never made), and
+    per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents are apart. Both boxes only grow what the circle test accepts (rounding is monotone), so neither skips
     a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
     0.9 s."""
+    corners, slot, requests, centres, radius, usable = _search_arrays(objects)
     num_rows, num_steps = ego_centres.shape[:2]
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
@@ -382,8 +482,11 @@ def first_box_contacts(
             ):
                 out[r, n] = -1
                 continue
+            b = _object_row(objects, o)
+            if b < 0:  # searched again once its row is made
+                continue
             if not extent_known[o]:
-                object_contact_extent(centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets,
+                object_contact_extent(centres[b], radius[b], usable[o], ego_radius, num_steps, frame_offsets,
                                       extent[o])  # fmt: skip
                 extent_known[o] = True
             found, unknown = -1, False
@@ -404,9 +507,9 @@ def first_box_contacts(
                         if not usable[o, f]:
                             continue
                         vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
-                        dx = ego_centres[r, t, 0] + vx - centres[o, f, 0]
-                        dy = ego_centres[r, t, 1] + vy - centres[o, f, 1]
-                        reach = ego_radius + radius[o, f] + 1e-6
+                        dx = ego_centres[r, t, 0] + vx - centres[b, f, 0]
+                        dy = ego_centres[r, t, 1] + vy - centres[b, f, 1]
+                        reach = ego_radius + radius[b, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
                         if slot[o, f] < 0:
@@ -672,7 +775,7 @@ _REACH_SLACK = 1e-4  # m, rounding of corners and centres against the circumradi
 def centre_extents(centres: np.ndarray, radius: np.ndarray, usable: np.ndarray) -> np.ndarray:
     """``(O, 5)`` per object over its usable frames: the box of its centres (min x, min y, max x, max y) and
     its largest circumradius (inf, inf, -inf, -inf, 0 where it is never usable), for `nearest_boxes` and
-    `first_box_contacts` (a pack takes them in its compiled pass over the boxes, `pack._object_major`)."""
+    `first_box_contacts` (a pack takes them in one compiled pass over the boxes, `pack.object_summaries`)."""
     low = np.where(usable[..., None], centres, np.inf).min(axis=1, initial=np.inf)
     high = np.where(usable[..., None], centres, -np.inf).max(axis=1, initial=-np.inf)
     widest = np.where(usable, radius, 0.0).max(axis=1, initial=0.0)
@@ -694,20 +797,18 @@ def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[floa
 
 @njit(cache=True)
 def nearest_boxes(
-    ego_corners, ego_centres, ego_radius, corners, slot, requests, centres, radius, usable, extents,
-    object_start, group, distance, step, nearest,
+    ego_corners, ego_centres, ego_radius, objects, extents, object_start, group, distance, step, nearest,
 ):  # fmt: skip
     """Closest approach of each row's ego box to the objects of its scene: ego boxes ``ego_corners (R, T,
     4, 2)`` with centres ``(R, T, 2)`` and circumradius ``ego_radius`` at step t against the usable objects
-    of frame t of scene ``group[r]`` (all scenes' objects concatenated as in `first_box_contacts`:
-    ``corners (M, 4, 2)``, read at ``slot (O, F)`` where it is >= 0, ``centres (O, F, 2)``, circumradii
-    ``radius (O, F)``, ``usable (O, F)``, their `centre_extents` ``(O, 5)``; scene g's are
-    ``object_start[g]:object_start[g + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for
-    the rows whose step is -2 (the others are kept), returned: the distance (inf where there is no
-    object), its step and object (the index in the scene; -1 there); of equal distances, the earliest step
-    and then the lowest object. A row that reaches a pair whose corners are not computed requests it
-    (`_request`), and every pair it could read after it, and keeps step -2 (unknown; see
-    `LazyCorners`).
+    of frame t of scene ``group[r]`` (all scenes' objects in the store ``objects`` as in
+    `first_box_contacts`; their `centre_extents` ``(O, 5)``; scene g's are ``object_start[g]:object_start[g
+    + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for the rows whose step is -2 (the others
+    are kept), returned: the distance (inf where there is no object), its step and object (the index in the
+    scene; -1 there); of equal distances, the earliest step and then the lowest object. A row that reaches
+    an object whose row is requested (`_object_row`) goes on to request every other it could visit, one
+    that reaches a pair whose corners are not computed requests it (`_request`) and every pair it could
+    read after it; either keeps step -2 (unknown; see `LazyObjects`).
 
     Per row, the pair with the closest centres is measured first (found object by object, nearest centre
     box first, skipping each object whose box is farther than the closest centres so far); every other
@@ -717,6 +818,7 @@ def nearest_boxes(
     is below that distance, so a row costs a few squared centre distances per object and a few exact
     distances. A pair is skipped only where it is surely farther (in floating point too: rounding is
     monotone) than the best so far, so the order of the visits does not change the result."""
+    corners, slot, requests, centres, radius, usable = _search_arrays(objects)
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     most = 0
     for g in range(len(object_start) - 1):
@@ -739,14 +841,21 @@ def nearest_boxes(
             if closest_by_object[n] < start_bound:
                 start, start_bound = n, closest_by_object[n]
         closest, first_t, first_n = np.inf, -1, -1
+        unmade = False  # an object's row was requested: every other it could visit is requested too
         for k in range(-1, num_objects if start >= 0 else -1):  # the nearest box first, then in order
             n = start if k < 0 else k
             if (k >= 0 and n == start) or closest_by_object[n] > closest:
                 continue
-            squared, t = _closest_centres(ego_centres[r], centres[base + n], usable[base + n], num_steps)
+            b = _object_row(objects, base + n)
+            if b < 0:
+                unmade = True
+                continue
+            squared, t = _closest_centres(ego_centres[r], centres[b], usable[base + n], num_steps)
             closest_by_object[n] = squared
             if squared < closest or (squared == closest and (t, n) < (first_t, first_n)):
                 closest, first_t, first_n = squared, t, n
+        if unmade:
+            continue
         if first_t < 0:
             distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
@@ -761,12 +870,16 @@ def nearest_boxes(
             reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
             if closest_by_object[n] > reach * reach:  # so is every step's below
                 continue
+            b = _object_row(objects, base + n)
+            if b < 0:
+                unknown = True
+                continue
             for t in range(num_steps):
                 if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue
                 ex, ey = ego_centres[r, t, 0], ego_centres[r, t, 1]
-                cx, cy = centres[base + n, t, 0], centres[base + n, t, 1]
-                reach = best + ego_radius + radius[base + n, t] + _REACH_SLACK
+                cx, cy = centres[b, t, 0], centres[b, t, 1]
+                reach = best + ego_radius + radius[b, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
                     continue
                 if slot[base + n, t] < 0:

@@ -1,9 +1,9 @@
 """The scene side of scoring: one or more `ScoringScene`s packed into arrays, once per scene.
 
 Everything here depends on the scenes only, never on the proposals, so it is computed once per scene and
-cached on it (`scene_pack`); a batch of scenes packs all their objects in one pass, keeps each scene's
-polygons and centreline as they are (queried scene by scene) and concatenates their layer masks
-(`ScenePack.build`).
+cached on it (`scene_pack`); a batch of scenes joins their objects' summaries (the rest of an object is
+made where a search reaches it), keeps each scene's polygons and centreline as they are (queried scene by
+scene) and concatenates their layer masks (`ScenePack.build`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyCorners
+from navsim_lite.geometry.boxes import CONTACT_CHUNK, LazyObjects
 from navsim_lite.geometry.polygons import PackedPolygons, SceneByScenePolygons, pad_concatenate
 from navsim_lite.geometry.polylines import PackedPolylines, SceneByScenePolylines
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
@@ -38,16 +38,16 @@ class ScenePack:
     """One or more scenes packed for one vectorised pass over the proposals of all of them (S scenes, F
     frames, K polygons); rows only ever meet their own scene's objects, polygons and centreline.
 
-    Objects are ragged: all scenes' objects concatenated, object-major (O objects in all), scene s holding
-    ``object_start[s]:object_start[s + 1]``, so that a batch of scenes copies each scene's objects once and
-    pads nothing (padding every scene to the largest, a nuScenes crop of 180 objects beside synthetic ones
-    of 20, was most of a batch's cost). Object-level results are ``(R, max_objects)`` per row, indexed by
-    the object's place in its scene."""
+    Objects are ragged: all scenes' objects numbered in one sequence (O objects in all), scene s holding
+    ``object_start[s]:object_start[s + 1]``, so that a batch of scenes pads nothing (padding every scene to
+    the largest, a nuScenes crop of 180 objects beside synthetic ones of 20, was most of a batch's cost);
+    per object only a summary is taken up front (`object_summaries`), the rest where a search reaches it.
+    Object-level results are ``(R, max_objects)`` per row, indexed by the object's place in its scene."""
 
     scenes: list[ScoringScene]
-    corners: LazyCorners  # the objects' corners, each computed where a metric first reads it
-    centres: np.ndarray  # (O, F, 2)
-    radius: np.ndarray  # (O, F) bounding-circle radius
+    # what the searches read of the objects (centres, radii, usable frames, corners), each object's and
+    # pair's made where a search first reads it
+    objects: LazyObjects
     usable: np.ndarray  # (O, F) present and not a red-light token
     centre_extents: np.ndarray  # (O, 5) `boxes.centre_extents`, which the searches prune with
     is_agent: np.ndarray  # (O,)
@@ -63,6 +63,11 @@ class ScenePack:
     centerlines: PackedPolylines | SceneByScenePolylines  # the same
     num_frames: int
     _contact_extents: dict = field(default_factory=dict, repr=False)  # see `contact_extents`
+
+    @property
+    def num_objects(self) -> int:
+        """O, the objects of all scenes."""
+        return int(self.object_start[-1])
 
     @cached_property
     def max_objects(self) -> int:
@@ -81,8 +86,8 @@ class ScenePack:
         if cached is None:
             num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
             cached = self._contact_extents[key] = (
-                np.empty((len(self.usable), num_chunks, 4)),
-                np.zeros(len(self.usable), dtype=bool),
+                np.empty((self.num_objects, num_chunks, 4)),
+                np.zeros(self.num_objects, dtype=bool),
             )
         return cached
 
@@ -105,8 +110,8 @@ class ScenePack:
 
     @classmethod
     def build(cls, scenes: list[ScoringScene]) -> ScenePack:
-        """The pack of ``scenes``: their objects in one pass over all of them (nothing padded, each box
-        copied once), their maps from each scene's cached pack where it has one (`scene_pack`)."""
+        """The pack of ``scenes``: their objects' summaries joined (nothing padded, no box copied), their
+        maps from each scene's cached map part where it has one (`_map`)."""
         frames = sorted({scene.observations.num_frames for scene in scenes})
         if len(frames) != 1:
             raise InputError(f"scenes scored together need the same number of frames, got {frames}")
@@ -123,38 +128,21 @@ class ScenePack:
 
     @staticmethod
     def _objects(scenes: list[ScoringScene]) -> dict:
-        """The object arrays of ``scenes``, concatenated object-major."""
+        """The object arrays of ``scenes``, numbered in one sequence: each scene's summary
+        (`object_summaries`), the rest made where a search reaches it (`LazyObjects`)."""
         observations = [scene.observations for scene in scenes]
-        counts = [len(obs.tokens) for obs in observations]
-        object_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        num_frames = observations[0].num_frames
-        centres = np.empty((object_start[-1], num_frames, 2))
-        radius = np.empty((object_start[-1], num_frames))
-        usable = np.empty((object_start[-1], num_frames), dtype=bool)
-        extents = np.empty((object_start[-1], 5))
-        first_speed = np.empty(object_start[-1])
-        for obs, start, end in zip(observations, object_start[:-1], object_start[1:], strict=True):
-            red_light = np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0
-            parts = centres, radius, usable, extents, first_speed
-            _object_major(
-                obs.boxes, obs.present, obs.velocities, red_light, *(part[start:end] for part in parts)
-            )
-        types = np.concatenate([obs.types for obs in observations])
-        is_agent = _IS_AGENT_TYPE[np.where((types >= 0) & (types < len(TrackType)), types, len(TrackType))]
+        summaries = [object_summaries(scene) for scene in scenes]
+        joined = {name: _joined([summary[name] for summary in summaries]) for name in OBJECT_SUMMARY}
+        # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
+        objects = LazyObjects([obs.boxes for obs in observations], joined["usable"])
         return {
             "scenes": list(scenes),
-            # the scene's own boxes (a changed scene needs a new pack, as for every other array here)
-            "corners": LazyCorners([obs.boxes for obs in observations]),
-            "centres": centres,
-            "radius": radius,
-            "usable": usable,
-            "centre_extents": extents,
-            "is_agent": is_agent,
-            "stopped": ~is_agent | (first_speed <= STOPPED_TRACK_SPEED),
-            "types": types,
-            "object_start": object_start,
+            "objects": objects,
+            **joined,
+            "types": _joined([obs.types for obs in observations]),
+            "object_start": objects.object_start,
             "tokens": [obs.tokens for obs in observations],
-            "num_frames": num_frames,
+            "num_frames": observations[0].num_frames,
         }
 
     @staticmethod
@@ -187,16 +175,44 @@ class ScenePack:
         }
 
 
+OBJECT_SUMMARY = ("usable", "centre_extents", "is_agent", "stopped")  # `object_summaries`' arrays, by name
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """``parts`` concatenated; the only part itself (a scene scored alone copies nothing)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+def object_summaries(scene: ScoringScene) -> dict[str, np.ndarray]:
+    """What a pack takes up front of the scene's N objects: the frames where the metrics see each
+    (present and not a red-light token) object-major ``(N, F)``, its `boxes.centre_extents` ``(N, 5)``,
+    whether it is an agent ``(N,)`` (of `AGENT_TYPES`; any other value is not) and whether it counts as
+    stopped ``(N,)`` (not an agent, or an agent no faster than `STOPPED_TRACK_SPEED` at its first
+    sighting, as `Observations.first_speed` gives it); cached on the scene (`attach_structures` puts a
+    metric-cache entry's there)."""
+    cached = getattr(scene, "_scoring_objects", None)
+    if cached is None:
+        obs = scene.observations
+        count = len(obs.tokens)
+        usable, extents = np.empty((count, obs.num_frames), dtype=bool), np.empty((count, 5))
+        first_speed = np.empty(count)
+        red_light = np.char.find(obs.tokens, RED_LIGHT_TOKEN) >= 0
+        _summarise_objects(obs.boxes, obs.present, obs.velocities, red_light, usable, extents, first_speed)
+        types = obs.types
+        is_agent = _IS_AGENT_TYPE[np.where((types >= 0) & (types < len(TrackType)), types, len(TrackType))]
+        stopped = ~is_agent | (first_speed <= STOPPED_TRACK_SPEED)
+        cached = {"usable": usable, "centre_extents": extents, "is_agent": is_agent, "stopped": stopped}
+        scene._scoring_objects = cached
+    return cached
+
+
 @njit(cache=True)
-def _object_major(frame_boxes, present, velocities, red_light, centres, radius, usable, extents, first_speed):
-    """What the searches read of a scene's boxes ``(F, N, 6)``, object-major: their centres ``(N, F, 2)``,
-    bounding-circle radii ``(N, F)`` (half the diagonal; libm's hypot, which numpy's calls too) and whether
-    the metrics see them, ``usable (N, F)``: present ``(F, N)`` and not a red-light token ``(N,)``; their
-    `boxes.centre_extents` ``(N, 5)`` (taken along, not in a second pass over the rows); and
-    ``first_speed (N,)``, the speed of ``velocities (F, N, 2)`` at each object's first sighting (frame 0
-    where it is never present), as `Observations.first_speed` gives it; in one pass (numpy's transposing
-    copies of the records, then the columns, cost several times more). hypot is most of the pass, and an
-    object's size rarely changes: it is taken again only where it does."""
+def _summarise_objects(frame_boxes, present, velocities, red_light, usable, extents, first_speed):
+    """The arrays of `object_summaries` from boxes ``(F, N, 6)``, ``present (F, N)``, ``velocities (F, N,
+    2)`` and ``red_light (N,)``, in one pass: ``usable (N, F)``; ``extents (N, 5)``, the box of its usable
+    centres and its largest half diagonal there (libm's hypot, which numpy's calls too; taken again only
+    where the size changes, which is rare); ``first_speed (N,)``, at its first sighting (frame 0's where it
+    is never present)."""
     for n in range(frame_boxes.shape[1]):
         length = width = half_diagonal = np.nan
         first = -1
@@ -204,18 +220,17 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
         high_x = high_y = -np.inf
         widest = 0.0
         for f in range(frame_boxes.shape[0]):
-            x, y = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
             usable[n, f] = present[f, n] and not red_light[n]
             if first < 0 and present[f, n]:
                 first = f
-            centres[n, f, 0], centres[n, f, 1] = x, y
+            if not usable[n, f]:
+                continue
             if frame_boxes[f, n, 3] != length or frame_boxes[f, n, 4] != width:
                 length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
                 half_diagonal = math.hypot(length, width) / 2.0
-            radius[n, f] = half_diagonal
-            if usable[n, f]:
-                low_x, high_x, low_y, high_y = min(low_x, x), max(high_x, x), min(low_y, y), max(high_y, y)
-                widest = max(widest, half_diagonal)
+            x, y = frame_boxes[f, n, 0], frame_boxes[f, n, 1]
+            low_x, high_x, low_y, high_y = min(low_x, x), max(high_x, x), min(low_y, y), max(high_y, y)
+            widest = max(widest, half_diagonal)
         extents[n, 0], extents[n, 1], extents[n, 2] = low_x, low_y, high_x
         extents[n, 3], extents[n, 4] = high_y, widest
         first = max(first, 0)
@@ -223,21 +238,24 @@ def _object_major(frame_boxes, present, velocities, red_light, centres, radius, 
 
 
 def pack_structures(scene: ScoringScene) -> dict[str, np.ndarray]:
-    """The map part of the scene's pack (its polygons' bands, bounds and the grid that `area_flags` reads,
-    the layer masks, the centreline chunks) as named arrays: what a metric-cache entry stores so that
-    scoring the scene the first time does not rebuild them. The object arrays are not stored: computed
-    from the boxes in about a millisecond, they would triple an entry's size and cost more to load."""
+    """The scene-only part of the scene's pack as named arrays: the map's (its polygons' bands, bounds and
+    the grid that `area_flags` reads, the layer masks, the centreline chunks) and the objects' summaries
+    (`object_summaries`: F + 7 values an object): what a metric-cache entry stores so that scoring the scene
+    the first time does not rebuild them. The rest of the object arrays is made where a search reaches
+    an object (`LazyObjects`), from the boxes the entry holds anyway."""
     parts = ScenePack._map(scene)
     parts["polygons"].grid(np.stack([parts[name] for name in MAP_MASKS]))
     out = {name: parts[name] for name in MAP_MASKS}
     out.update({f"polygons.{name}": value for name, value in parts["polygons"].arrays().items()})
     out.update({f"centerlines.{name}": value for name, value in parts["centerlines"].arrays().items()})
+    out.update({f"objects.{name}": value for name, value in object_summaries(scene).items()})
     return out
 
 
 def attach_structures(scene: ScoringScene, arrays: dict[str, np.ndarray]) -> None:
-    """Make ``arrays`` (`pack_structures` of this scene's content) the scene's cached map part."""
-    parts: dict[str, dict[str, np.ndarray]] = {"polygons": {}, "centerlines": {}}
+    """Make ``arrays`` (`pack_structures` of this scene's content) the scene's cached map part and object
+    summaries."""
+    parts: dict[str, dict[str, np.ndarray]] = {"polygons": {}, "centerlines": {}, "objects": {}}
     for name, value in arrays.items():
         part, _, rest = name.partition(".")
         if rest:
@@ -248,6 +266,7 @@ def attach_structures(scene: ScoringScene, arrays: dict[str, np.ndarray]) -> Non
         "polygons": PackedPolygons.from_arrays(parts["polygons"], rings.vertices, rings.ring_sizes),
         "centerlines": PackedPolylines.from_arrays(parts["centerlines"]),
     }
+    scene._scoring_objects = {name: parts["objects"][name] for name in OBJECT_SUMMARY}
 
 
 def scene_pack(scene: ScoringScene) -> ScenePack:

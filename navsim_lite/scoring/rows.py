@@ -164,10 +164,9 @@ class ProposalRows:
         active = np.ascontiguousarray(active)
         extent, extent_known = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
         out = np.full((self.num_rows, pack.max_objects), -2, dtype=np.int64)  # -2: to search
-        return pack.corners.read_by(lambda corners, slot, requests: first_box_contacts(
+        return pack.objects.read_by(lambda objects: first_box_contacts(
             ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
-            corners, slot, requests, pack.centres, pack.radius, pack.usable, pack.centre_extents,
-            pack.object_start, self.row_scene, extent, extent_known, out,
+            objects, pack.centre_extents, pack.object_start, self.row_scene, extent, extent_known, out,
         ))  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -176,9 +175,9 @@ class ProposalRows:
         pack = self.pack
         rows = self.num_rows
         found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
-        return pack.corners.read_by(lambda corners, slot, requests: nearest_boxes(
-            self.ego_boxes, self.centres, self.ego_radius, corners, slot, requests, pack.centres,
-            pack.radius, pack.usable, pack.centre_extents, pack.object_start, self.row_scene, *found,
+        return pack.objects.read_by(lambda objects: nearest_boxes(
+            self.ego_boxes, self.centres, self.ego_radius, objects, pack.centre_extents,
+            pack.object_start, self.row_scene, *found,
         ))  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:

@@ -171,7 +171,8 @@ def test_an_entrys_stored_structures_score_as_rebuilt_ones(tmp_path):
     built = MetricCache(tmp_path, _Scenes(log)).get(token)
     fresh = copy.deepcopy(built.scoring_scene)  # no cached structures: scoring rebuilds them
     loaded = MetricCache(tmp_path, _Scenes(log)).get(token)
-    assert hasattr(loaded.scoring_scene, "_scoring_map") and not hasattr(fresh, "_scoring_map")
+    for cached in ("_scoring_map", "_scoring_objects"):  # the map part and the object summaries
+        assert hasattr(loaded.scoring_scene, cached) and not hasattr(fresh, cached)
     stored, rebuilt = pack_structures(loaded.scoring_scene), pack_structures(copy.deepcopy(fresh))
     assert list(stored) == list(rebuilt)
     for name in stored:

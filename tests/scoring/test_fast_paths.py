@@ -4,13 +4,14 @@ on edges and a hair off them, in a local and a UTM-like frame), a batch's polygo
 answer as one pack of all its scenes, the one-pass ego-area flags equal the flags from dense
 containment (with and without rasters, one group and several), and the fused first-contact search equals
 the first True of the dense contact tensor, with all corners computed and with corners computed on demand
-(`LazyCorners`, whose store of several scenes reads each scene's own boxes)."""
+(`LazyObjects`, whose store of several scenes reads each scene's own boxes)."""
 
 import numpy as np
 import pytest
 
 from navsim_lite.geometry.boxes import (
-    LazyCorners,
+    LazyObjects,
+    _object_row,
     _request,
     box_corners,
     centre_extents,
@@ -34,6 +35,7 @@ from navsim_lite.geometry.polygons import (
 )
 from navsim_lite.metrics.ego_area import ego_area_flags, outside_corners
 from navsim_lite.scene.map import Polygon
+from tests.scoring.helpers import every_made
 
 UTM = np.array([664_210.123, 3_997_345.678])
 
@@ -246,7 +248,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     sizes = rng.uniform(0.3, 3.0, (groups, frames, objects, 2))
     headings = rng.uniform(-np.pi, np.pi, (groups, frames, objects))
     corners = box_corners(centres, headings, sizes[..., 0], sizes[..., 1])
-    boxes = np.concatenate([centres, headings[..., None], 2.0 * sizes], axis=-1)  # what `LazyCorners` reads
+    boxes = np.concatenate([centres, headings[..., None], 2.0 * sizes], axis=-1)  # what `LazyObjects` reads
     radius = np.hypot(sizes[..., 0], sizes[..., 1])
     usable = rng.random((groups, frames, objects)) < 0.8
     group = rng.integers(0, groups, rows)
@@ -263,34 +265,37 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
 
     def searcher(
         extents=None,
-    ):  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
+    ):  # a search that keeps its results between runs, as `LazyObjects.read_by` runs it
         out = np.full((rows, objects), -2, dtype=np.int64)
         extents = (extent, np.ones(len(extent), dtype=bool)) if extents is None else extents
-        return lambda corners, slot, requests: first_box_contacts(
-            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, corners, slot,
-            requests, flat_centres, flat_radius, flat_usable, whole, object_start, group, *extents, out,
+        return lambda store: first_box_contacts(
+            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, store, whole,
+            object_start, group, *extents, out,
         )  # fmt: skip
 
-    every_slot = np.arange(flat_usable.size, dtype=np.int32).reshape(flat_usable.shape)  # all, in order
-    requests = np.zeros(flat_usable.size + 1, dtype=np.int64)
-    found = searcher()(flat_corners.reshape(-1, 4, 2), every_slot, requests)
-    assert requests[0] == 0
+    full = every_made(flat_corners, flat_centres, flat_radius, flat_usable)
+    found = searcher()(full)
+    assert full[2][0] == full[8][0] == 0  # nothing requested
     # extents computed on demand, each one not known an empty box (read, it would hide every contact): only
     # those of objects near some row's path, as `contact_extents` gives them
     on_demand = np.full(extent.shape, [np.inf, np.inf, -np.inf, -np.inf]), np.zeros(len(extent), dtype=bool)
-    assert np.array_equal(searcher(on_demand)(flat_corners.reshape(-1, 4, 2), every_slot, requests), found)
+    assert np.array_equal(searcher(on_demand)(full), found)
     assert np.array_equal(on_demand[0][on_demand[1]], extent[on_demand[1]]) and 0 < on_demand[1].sum() < len(
         extent
     )
-    # on demand, each group's boxes apart (frame-major, as a scene holds them): the store starts with a few
-    # pairs computed and every other row a box covering everything, so reading a pair through a slot not
-    # computed would be a contact
+    # on demand, each group's boxes apart (frame-major, as a scene holds them): the store starts with every
+    # object's rows made (so a run requests pairs only), a few pairs computed and every other row a box
+    # covering everything, so reading a pair through a slot not computed would be a contact
     scene_boxes = [np.swapaxes(part, 0, 1) for part in np.split(flat_boxes, object_start[1:-1])]
-    lazy = LazyCorners(scene_boxes, capacity=flat_usable.size)
+    lazy = LazyObjects(scene_boxes, flat_usable, capacity=flat_usable.size)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     lazy.compute(*np.nonzero(rng.random(flat_usable.shape) < 0.2))
-    once = searcher()(lazy.corners, lazy.slot, requests)  # one run: some results unknown, the rest final
-    assert (once == -2).any() and (once >= 0).any() and requests[0] > 0
+    lazy.rows_of(np.arange(len(flat_usable)))
+    store = lazy.arrays()
+    requests = store[2]
+    requests[0] = store[8][0] = 0
+    once = searcher()(store)  # one run: some results unknown, the rest final
+    assert (once == -2).any() and (once >= 0).any() and requests[0] > 0 and store[8][0] == 0
     assert np.array_equal(once[once != -2], found[once != -2])
     listed = requests[1 : requests[0] + 1]
     assert len(np.unique(listed)) == len(listed) and (lazy.slot.flat[listed] == -2).all()  # once each
@@ -298,8 +303,14 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     assert np.array_equal(lazy.read_by(searcher()), found)
     assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), flat_corners[lazy.computed])  # bit for bit
     assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
-    requests[0] = 0
-    assert np.array_equal(searcher()(lazy.corners, lazy.slot, requests), found) and requests[0] == 0
+    store = lazy.arrays()
+    store[2][0] = store[8][0] = 0
+    assert np.array_equal(searcher()(store), found) and store[2][0] == store[8][0] == 0
+    # from nothing made: the rows of the objects a row reaches are requested first (the store holds two
+    # scenes), never those of the two objects far from every path
+    fresh = LazyObjects(scene_boxes, flat_usable)
+    assert np.array_equal(fresh.read_by(searcher()), found)
+    assert (fresh.row[:2] < 0).all() and (fresh.row[2:] >= 0).any()
     usable[1, :, objects - 1] = False  # what the dense reference sees of the missing object
     # dense: every (row, step, offset, object) event, then the first in (step, offset) order
     moved = velocity[:, :, None] * offsets_s[None, None, :, None]  # (R, T, D, 2)
@@ -317,11 +328,12 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     assert (found >= 0).any() and (found > 0).any() and (found < 0).any()
 
 
-def test_lazy_corners_of_scenes_apart_equal_the_corners_of_each_scenes_boxes():
-    """`LazyCorners` of several scenes (different object counts, one with none) reads each pair from its own
-    scene's boxes: pairs computed over several calls (repeats, pairs computed before, a store that grows
-    past its capacity) give `corners_of_boxes` of that scene's box bit for bit, each pair one slot; a
-    search stopped by an error leaves no pair marked requested."""
+def test_lazy_objects_of_scenes_apart_equal_each_scenes_boxes():
+    """`LazyObjects` of several scenes (different object counts, one with none) reads each pair and object
+    from its own scene's boxes: pairs computed over several calls (repeats, pairs computed before, a store
+    that grows past its capacity) give `corners_of_boxes` of that scene's box bit for bit, each pair one
+    slot; object rows made in the order asked hold its centres and half diagonals at its usable frames; a
+    search stopped by an error leaves no pair and no object marked requested."""
     rng = np.random.default_rng(11)
     frames, counts = 7, [5, 0, 3, 9]
     scene_boxes = [
@@ -329,7 +341,8 @@ def test_lazy_corners_of_scenes_apart_equal_the_corners_of_each_scenes_boxes():
                         rng.uniform(0.5, 8.0, (frames, n, 3))], axis=-1)
         for n in counts
     ]  # fmt: skip
-    lazy = LazyCorners(scene_boxes, capacity=2)
+    usable = rng.random((sum(counts), frames)) < 0.7
+    lazy = LazyObjects(scene_boxes, usable, capacity=2)
     expected = np.concatenate([np.swapaxes(corners_of_boxes(boxes[..., :5]), 0, 1) for boxes in scene_boxes])
     wanted = np.zeros(lazy.slot.shape, dtype=bool)
     for size in (3, 12, 40):  # the later calls repeat pairs and pairs computed before
@@ -339,14 +352,25 @@ def test_lazy_corners_of_scenes_apart_equal_the_corners_of_each_scenes_boxes():
         assert np.array_equal(got, expected[objects, frames_])
     assert np.array_equal(lazy.computed, wanted) and lazy.num_computed == wanted.sum() > 2
     assert np.array_equal(np.sort(lazy.slot[wanted]), np.arange(wanted.sum()))
+    boxes = np.concatenate([np.swapaxes(boxes, 0, 1) for boxes in scene_boxes])  # object-major
+    asked = np.array([15, 2, 6, 0])  # of scenes 3, 0, 2, 0: one row each, the first four (in object order)
+    assert np.array_equal(lazy.rows_of(asked), [3, 1, 2, 0]) and lazy.made[0] == 4
+    seen, rows = usable[asked], lazy.row[asked]
+    assert np.array_equal(lazy.centres[rows][seen], boxes[asked][seen][:, :2])
+    assert np.array_equal(
+        lazy.radius[rows][seen], (np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)[asked][seen]
+    )
+    assert np.array_equal(lazy.rows_of(np.array([0, 15])), [0, 3]) and lazy.made[0] == 4  # made once
 
-    def failing_search(corners, slot, requests):
-        _request(slot, requests, *np.argwhere(~wanted)[0])
+    def failing_search(store):
+        _request(store[1], store[2], *np.argwhere(~wanted)[0])
+        assert _object_row(store, 1) == -1  # requested: the store holds several scenes
         raise RuntimeError("stopped")
 
     with pytest.raises(RuntimeError):
         lazy.read_by(failing_search)
     assert np.array_equal(lazy.computed, wanted) and (lazy.slot[~wanted] == -1).all()
+    assert lazy.row[1] == -1 and lazy.made[0] == 4
 
 
 def test_box_corners_round_as_nuplans_vectorised_translation():

@@ -15,6 +15,7 @@ from navsim_lite.geometry.polygons import PackedPolygons, PolygonIndex, strict_c
 from navsim_lite.geometry.polylines import PackedPolylines, Polyline, SceneByScenePolylines
 from navsim_lite.geometry.se2 import fused_multiply_add, relative_angle
 from navsim_lite.scene.map import Polygon
+from tests.scoring.helpers import every_made
 
 SQUARE = Polygon([[0, 0], [10, 0], [10, 10], [0, 10]], ([[3, 3], [6, 3], [6, 6], [3, 6]],))
 STAR = Polygon(
@@ -181,10 +182,10 @@ def test_each_angle_wrap_and_its_compiled_twin_agree():
 
 def test_nearest_boxes_prunes_nothing_that_is_closer():
     """The bound-pruned search equals measuring every pair: random ego paths among random objects, some
-    missing at some frames, several scenes; and with corners computed on demand (`LazyCorners`), the same
-    result from only some of the pairs' corners."""
+    missing at some frames, several scenes; and with object rows and corners made on demand
+    (`LazyObjects`), the same result from only some of the pairs' corners."""
     from navsim_lite.geometry.boxes import (
-        LazyCorners,
+        LazyObjects,
         centre_extents,
         convex_distance,
         corners_of_boxes,
@@ -213,26 +214,29 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
     ]  # fmt: skip
     ego_radius = float(np.hypot(ego[..., 3], ego[..., 4]).max() / 2.0)  # one radius covering every ego box
 
-    def searcher():  # a search that keeps its results between runs, as `LazyCorners.read_by` runs it
+    def searcher():  # a search that keeps its results between runs, as `LazyObjects.read_by` runs it
         found = np.full(rows, np.inf), np.full(rows, -2, dtype=np.int64), np.full(rows, -1, dtype=np.int64)
-        return lambda corners, slot, requests: nearest_boxes(
-            ego_corners, ego[..., :2], ego_radius, corners, slot, requests, centres, radii, present,
-            centre_extents(centres, radii, present), object_start, group, *found,
+        return lambda objects: nearest_boxes(
+            ego_corners, ego[..., :2], ego_radius, objects, centre_extents(centres, radii, present),
+            object_start, group, *found,
         )  # fmt: skip
 
-    every_slot = np.arange(present.size, dtype=np.int32).reshape(present.shape)  # all computed, in order
-    requests = np.zeros(present.size + 1, dtype=np.int64)
-    distance, step, nearest = searcher()(corners.reshape(-1, 4, 2), every_slot, requests)
-    assert requests[0] == 0
+    full = every_made(corners, centres, radii, present)
+    distance, step, nearest = searcher()(full)
+    assert full[2][0] == full[8][0] == 0  # nothing requested
     # on demand, each scene's boxes apart (frame-major, as a scene holds them) and a box covering everything
     # in every row of the store not yet computed: a read through a slot not computed would be 0
     scene_boxes = [np.swapaxes(part, 0, 1) for part in np.split(flat_boxes, object_start[1:-1])]
-    lazy = LazyCorners(scene_boxes, capacity=present.size)
+    lazy = LazyObjects(scene_boxes, present, capacity=present.size)
     lazy.corners[:] = [[-1e6, 1e6], [-1e6, -1e6], [1e6, -1e6], [1e6, 1e6]]
     for got, expected in zip(lazy.read_by(searcher()), (distance, step, nearest), strict=True):
         assert np.array_equal(got, expected)
     assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), corners[lazy.computed])
     assert (present & ~lazy.computed).any()  # not every pair is measured
+    made = lazy.row >= 0  # rows requested and made between runs (the store holds several scenes)
+    assert made.any() and np.array_equal(
+        lazy.centres[lazy.row[made]][present[made]], centres[made][present[made]]
+    )
     usable[1, :, objects - 2 :] = False  # what the brute force sees of scene 1's missing objects
     every = convex_distance(ego_corners[:, :, None], obj_corners[group])  # (R, T, N)
     every = np.where(usable[group], every, np.inf)

@@ -12,7 +12,8 @@ from navsim_lite.geometry.boxes import centre_extents, convex_distance, ego_coor
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
-from navsim_lite.scoring.pack import ScenePack, _object_major, scene_pack
+from navsim_lite.scoring.pack import ScenePack, scene_pack
+from navsim_lite.scoring.scoring_scene import Observations
 from navsim_lite.simulation import global_poses_to_reference, simulate
 
 from .conftest import CASES_DIR
@@ -145,7 +146,7 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     pack = scene_pack(scene)
     corners = ego_coords(result.simulated_states, PACIFICA)[:, :, :4]  # (P, T, 4, 2)
     steps = corners.shape[1]
-    objects = pack.corners.at(*np.indices((len(pack.usable), steps)))  # (N, T, 4, 2): the scene's only
+    objects = pack.objects.at(*np.indices((len(pack.usable), steps)))  # (N, T, 4, 2): the scene's only
     objects = objects.transpose(1, 0, 2, 3)  # objects
     every = convex_distance(corners[:, :, None], objects[None])  # (P, T, N)
     every = np.where(pack.usable[:, :steps].T[None], every, np.inf)
@@ -169,11 +170,13 @@ def test_clearance_is_the_exact_closest_approach_over_the_horizon(load_case):
     assert batched[0].clearance_object == result.clearance_object
 
 
-def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
-    """`ScenePack.build`'s one compiled pass over each scene's boxes gives what the numpy definitions give,
-    bit for bit: centres, half-diagonal radii (of sizes that change too), usable = present and not a
-    red-light token, the centre extents the searches prune with, and the speed at the first sighting (of
-    objects first seen late or never) that decides "stopped"."""
+def test_the_pack_summarises_each_scenes_objects_and_makes_their_rows_from_its_boxes(load_case):
+    """`ScenePack.build`'s one compiled pass over each scene's boxes (`object_summaries`) gives what the
+    numpy definitions give, bit for bit: usable = present and not a red-light token (object-major), the
+    centre extents the searches prune with, and the speed at the first sighting (of objects first seen
+    late or never) that decides "stopped"; the object rows made from each scene's own boxes
+    (`LazyObjects.rows_of`) hold its centres and half-diagonal radii (of sizes that change too) at every
+    usable frame."""
     scenes = [_setup(load_case, n)[1] for n in ("c01_rear_end_slow_lead", "i05_cross_traffic_ttc")]
     scenes[1].observations.tokens[0] = "red_light_0"  # NAVSIM skips these
     scenes[1].observations.present[::3, -1] = False
@@ -190,60 +193,70 @@ def test_the_pack_holds_each_scenes_boxes_object_major(load_case):
     boxes = np.concatenate([scene.observations.boxes.transpose(1, 0, 2) for scene in scenes])
     red = np.array([token.startswith("red_light") for scene in scenes for token in scene.observations.tokens])
     present = np.concatenate([scene.observations.present.T for scene in scenes])
-    assert np.array_equal(pack.centres, boxes[..., :2]) and pack.centres.flags.c_contiguous
-    assert np.array_equal(pack.radius, np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0)
     assert np.array_equal(pack.usable, present & ~red[:, None]) and pack.usable.flags.c_contiguous
     assert red.sum() == 1 and not present.all()
-    assert np.array_equal(pack.centre_extents, centre_extents(pack.centres, pack.radius, pack.usable))
+    centres, radius = boxes[..., :2], np.hypot(boxes[..., 3], boxes[..., 4]) / 2.0
+    assert np.array_equal(pack.centre_extents, centre_extents(centres, radius, pack.usable))
     first_speed = np.concatenate([scene.observations.first_speed() for scene in scenes])
     assert np.array_equal(pack.stopped, ~pack.is_agent | (first_speed <= STOPPED_TRACK_SPEED))
     assert np.array_equal(first_speed <= STOPPED_TRACK_SPEED, [True, False])
-    for scene, start in zip(scenes, pack.object_start, strict=False):  # the kernel's own speeds, bit for bit
-        obs, count = scene.observations, len(scene.observations.tokens)
-        parts = (
-            np.empty((count, obs.num_frames, 2)),
-            np.empty((count, obs.num_frames)),
-            np.empty((count, obs.num_frames), dtype=bool),
-            np.empty((count, 5)),
-        )
-        speed = np.empty(count)
-        _object_major(obs.boxes, obs.present, obs.velocities, np.zeros(count, dtype=bool), *parts, speed)
-        assert np.array_equal(speed, obs.first_speed()) and np.array_equal(
-            parts[0], pack.centres[start : start + count]
-        )
+    store = pack.objects
+    assert not store.made[0] and store.rows_of(np.array([1])) == 0  # the first row
+    rows = store.rows_of(np.arange(len(pack.usable)))  # the rest, each made once
+    assert store.made[0] == len(pack.usable) and np.array_equal(np.sort(rows), np.arange(len(rows)))
+    usable = pack.usable
+    assert np.array_equal(store.centres[rows][usable], centres[usable])
+    assert np.array_equal(store.radius[rows][usable], radius[usable])
 
 
 def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_case, monkeypatch):
-    """A pack computes object corners only where a search reaches them (`LazyCorners`): every field and
-    explanation equals scoring with every corner computed up front, for scenes with at-fault collisions
-    and TTC events, scored the first time, again, and batched; scoring again computes nothing new."""
+    """A pack makes object rows and corners only where a search reaches them (`LazyObjects`): every field
+    and explanation equals scoring with every row made and every corner computed up front, for scenes
+    with at-fault collisions and TTC events, scored the first time, again, and batched (where the rows
+    are requested, not made in the search); scoring again makes nothing new."""
     names = ["c01_rear_end_slow_lead", "c07_cone_partial_overlap", "i05_cross_traffic_ttc",
              "i06_cross_traffic_collision", "c02_follow_slow_lead_safely"]  # fmt: skip
 
+    def setup(name):  # the case with one more object, a copy of its first 500 m away: never reached
+        case = _setup(load_case, name)
+        obs = case[1].observations
+        far = obs.boxes[:, :1].copy()
+        far[..., 0] += 500.0
+        case[1].observations = Observations(
+            np.append(obs.tokens, "far"), np.append(obs.types, obs.types[0]), np.concatenate([obs.boxes, far], 1),
+            np.concatenate([obs.velocities, obs.velocities[:, :1]], 1), np.concatenate([obs.present, obs.present[:, :1]], 1),
+        )  # fmt: skip
+        return case
+
     def score_all():
-        setups = [_setup(load_case, n) for n in names]
+        setups = [setup(n) for n in names]
         plans = [np.stack([plan, plan * np.array([1.4, 1.0, 1.0])]) for _, _, plan, _ in setups]
         first = [score_plans(s[1], p, 0.5, s[3]) for s, p in zip(setups, plans, strict=True)]
         packs = [scene_pack(s[1]) for s in setups]
-        computed = [pack.corners.computed.copy() for pack in packs]
+        computed = [(pack.objects.computed.copy(), pack.objects.row >= 0) for pack in packs]
         again = [score_plans(s[1], p, 0.5, s[3]) for s, p in zip(setups, plans, strict=True)]
-        assert all(np.array_equal(a, pack.corners.computed) for a, pack in zip(computed, packs, strict=True))
-        fresh = [_setup(load_case, n) for n in names]
+        for (pairs, rows), pack in zip(computed, packs, strict=True):
+            assert np.array_equal(pairs, pack.objects.computed) and np.array_equal(
+                rows, pack.objects.row >= 0
+            )
+        fresh = [setup(n) for n in names]
         batched = score_scenes([s[1] for s in fresh], plans, [s[3] for s in fresh])
         return first + again + batched, computed
 
     lazy, computed = score_all()
-    assert not any(c.all() for c in computed) and all(c.any() for c in computed)
+    assert not any(pairs.all() for pairs, _ in computed) and all(pairs.any() for pairs, _ in computed)
+    assert not any(rows[-1] for _, rows in computed)  # the far objects were never reached
     build = ScenePack.build.__func__
 
-    def build_computing_every_corner(cls, scenes):
+    def build_making_everything(cls, scenes):
         pack = build(cls, scenes)
-        pack.corners.compute(*np.indices(pack.usable.shape).reshape(2, -1))
+        pack.objects.rows_of(np.arange(pack.num_objects))
+        pack.objects.compute(*np.indices(pack.usable.shape).reshape(2, -1))
         return pack
 
-    monkeypatch.setattr(ScenePack, "build", classmethod(build_computing_every_corner))
+    monkeypatch.setattr(ScenePack, "build", classmethod(build_making_everything))
     full, computed = score_all()
-    assert all(c.all() for c in computed)
+    assert all(pairs.all() and rows.all() for pairs, rows in computed)
     for a, b in zip(lazy, full, strict=True):
         for name, value in vars(b).items():
             if isinstance(value, np.ndarray):
