@@ -68,15 +68,31 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
 
 
 @njit(cache=True)
-def _store_corners(picked, cos, sin, corners, first, slot, objects, frames):
-    """`corners_of_boxes` of boxes ``picked (M, >=5)``, pairs ``(objects, frames)`` ``(M,)``, into ``corners
-    [first:first + M]``, each pair's slot set to its row, given numpy's ``cos`` and ``sin`` ``(2, M)`` of
-    their headings (row 0) and headings + pi / 2 (row 1)."""
+def _pick_pairs(frame_boxes, pairs, base: int, first: int, picked, angles) -> None:
+    """The boxes of ``pairs`` (flat indices ``o * F + f``, objects of one scene numbered from ``base``) of
+    its boxes ``(F, N, >=5)`` into ``picked[first + i]`` (x, y, heading, length, width) and their angles
+    into ``angles (2, M)``: the heading (row 0) and the lateral angle, heading + pi / 2 (row 1), as
+    `box_corners` takes them."""
+    num_frames = frame_boxes.shape[0]
+    for i in range(len(pairs)):
+        o, f = divmod(pairs[i], num_frames)
+        for k in range(5):
+            picked[first + i, k] = frame_boxes[f, o - base, k]
+        angles[0, first + i] = picked[first + i, 2]
+        angles[1, first + i] = picked[first + i, 2] + _HALF_PI
+
+
+@njit(cache=True)
+def _store_corners(picked, cos, sin, corners, first, slot, pairs):
+    """`corners_of_boxes` of boxes ``picked (M, 5)``, pairs ``(M,)`` (flat indices ``o * F + f``), into
+    ``corners [first:first + M]``, each pair's slot set to its row, given numpy's ``cos`` and ``sin`` ``(2,
+    M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
     for i in range(len(picked)):
         box = picked[i]
         _corners_into(corners[first + i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
                       box[3] / 2.0, box[4] / 2.0)  # fmt: skip
-        slot[objects[i], frames[i]] = first + i
+        o, f = divmod(pairs[i], slot.shape[1])
+        slot[o, f] = first + i
 
 
 NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair / `LazyObjects.row` of an object not made yet
@@ -221,26 +237,20 @@ class LazyObjects:
         """Compute the corners of ``pairs`` (distinct flat indices ``o * F + f`` of pairs not computed, in
         ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
         `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
-        objects, frames = np.divmod(pairs, self.slot.shape[1])
-        # each pair's row in its scene's boxes seen as (F * N_s, >=5): one take per scene, not a 2-D gather
-        bounds = np.searchsorted(objects, self.object_start)
-        scene = np.repeat(np.arange(len(self.scene_boxes)), np.diff(bounds))
-        rows = frames * np.diff(self.object_start)[scene] + objects - self.object_start[scene]
-        picked = np.concatenate([
-            boxes.reshape(-1, boxes.shape[-1]).take(rows[low:high], axis=0)
-            for boxes, low, high in zip(self.scene_boxes, bounds[:-1], bounds[1:], strict=True) if high > low
-        ])  # fmt: skip
-        angles = np.empty((2, len(pairs)))
-        angles[0] = picked[:, 2]
-        np.add(picked[:, 2], _HALF_PI, out=angles[1])  # the lateral angle as `box_corners` takes it
+        picked, angles = np.empty((len(pairs), 5)), np.empty((2, len(pairs)))
+        if len(self.scene_boxes) == 1:
+            _pick_pairs(self.scene_boxes[0], pairs, 0, 0, picked, angles)
+        else:
+            bounds = np.searchsorted(pairs, self.object_start * self.slot.shape[1])  # each scene's pairs
+            for s in np.flatnonzero(np.diff(bounds)):
+                _pick_pairs(self.scene_boxes[s], pairs[bounds[s] : bounds[s + 1]], self.object_start[s],
+                            bounds[s], picked, angles)  # fmt: skip
         first, end = self.num_computed, self.num_computed + len(pairs)
         if end > len(self.corners):
             grown = np.empty((max(end, 2 * len(self.corners)), 4, 2))
             grown[:first] = self.corners[:first]
             self.corners = grown
-        _store_corners(
-            picked, np.cos(angles), np.sin(angles), self.corners, first, self.slot, objects, frames
-        )
+        _store_corners(picked, np.cos(angles), np.sin(angles), self.corners, first, self.slot, pairs)
         self.num_computed = end
 
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
