@@ -15,6 +15,7 @@ from enum import IntEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import vectorize
 
 from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, polygon_centroid, segment_overlaps_convex
 from navsim_lite.geometry.se2 import relative_angle
@@ -44,6 +45,10 @@ class CollisionType(IntEnum):
 _COLLISION_NAMES = tuple(kind.name for kind in sorted(CollisionType))  # by value: a lookup, not an enum call
 
 
+# the kinds as plain ints, which compiled code takes as constants
+_STOPPED_EGO, _STOPPED_TRACK, _REAR, _FRONT, _LATERAL = (int(kind) for kind in sorted(CollisionType))
+
+
 def classify_collisions(
     ego_speed: np.ndarray,
     track_stopped: np.ndarray,
@@ -53,21 +58,28 @@ def classify_collisions(
     """`CollisionType` per contact, all arrays of one shape ``(E,)``: ego speed, whether the object is
     stopped (static, or agent at <= 0.05 m/s at its first sighting), the angle of its centroid from the ego
     rear axle (NaN counts as not behind) and whether the ego front bumper segment touches it."""
-    kinds = np.full(np.shape(ego_speed), CollisionType.ACTIVE_LATERAL_COLLISION, dtype=np.int64)
-    # the checks from last to first, so that the first one that holds is the one left
-    kinds[front_bumper_contact] = CollisionType.ACTIVE_FRONT_COLLISION
-    kinds[relative_angle > BEHIND_ANGLE] = CollisionType.ACTIVE_REAR_COLLISION
-    kinds[track_stopped] = CollisionType.STOPPED_TRACK_COLLISION
-    kinds[ego_speed <= STOPPED_EGO_SPEED] = CollisionType.STOPPED_EGO_COLLISION
-    return kinds
+    return _first_collision_check(ego_speed, track_stopped, relative_angle, front_bumper_contact)
 
 
-def at_fault(collision_type: np.ndarray, ego_in_multiple_lanes_or_off_road: np.ndarray) -> np.ndarray:
-    """Front and stopped-track contacts are at fault, lateral ones only while straddling lanes or off-road."""
-    return (
-        (collision_type == CollisionType.ACTIVE_FRONT_COLLISION)
-        | (collision_type == CollisionType.STOPPED_TRACK_COLLISION)
-        | ((collision_type == CollisionType.ACTIVE_LATERAL_COLLISION) & ego_in_multiple_lanes_or_off_road)
+@vectorize(["int64(float64, boolean, float64, boolean)"], cache=True)
+def _first_collision_check(ego_speed, track_stopped, relative_angle, front_bumper_contact):
+    """`classify_collisions` of one contact: the first check that holds, in nuPlan's order (a compiled
+    ufunc: the masked assignments were ten numpy calls)."""
+    if ego_speed <= STOPPED_EGO_SPEED:
+        return _STOPPED_EGO
+    if track_stopped:
+        return _STOPPED_TRACK
+    if relative_angle > BEHIND_ANGLE:
+        return _REAR
+    return _FRONT if front_bumper_contact else _LATERAL
+
+
+@vectorize(["boolean(int64, boolean)"], cache=True)
+def at_fault(collision_type, ego_in_multiple_lanes_or_off_road):
+    """Front and stopped-track contacts are at fault, lateral ones only while straddling lanes or off-road
+    (a ufunc)."""
+    return collision_type in (_FRONT, _STOPPED_TRACK) or (
+        collision_type == _LATERAL and ego_in_multiple_lanes_or_off_road
     )
 
 

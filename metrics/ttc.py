@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import vectorize
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.se2 import relative_angle
@@ -40,12 +41,12 @@ def projection_offsets(interval_s: float = 0.1) -> np.ndarray:
     return np.array([float(step) * interval_s for step in PROJECTION_STEPS])
 
 
-def is_violation(relative_angle: np.ndarray, ego_in_risky_area: np.ndarray) -> np.ndarray:
+@vectorize(["boolean(float64, boolean)"], cache=True)
+def is_violation(relative_angle, ego_in_risky_area):
     """An event violates when the object is ahead (< 30 deg), or the ego straddles lanes, is off-road or has
-    its rear axle in an intersection and the object is not behind (> 150 deg). NaN angles are neither."""
-    ahead = relative_angle < AHEAD_ANGLE
-    behind = relative_angle > BEHIND_ANGLE
-    return ahead | (ego_in_risky_area & ~behind)
+    its rear axle in an intersection and the object is not behind (> 150 deg). NaN angles are neither. A
+    ufunc."""
+    return relative_angle < AHEAD_ANGLE or (ego_in_risky_area and not relative_angle > BEHIND_ANGLE)
 
 
 def time_to_collision_within_bound(

@@ -549,12 +549,19 @@ def segment_overlaps_convex(p0: np.ndarray, p1: np.ndarray, polygon: np.ndarray)
     shape = np.broadcast_shapes(p0.shape[:-1], p1.shape[:-1], polygon.shape[:-2])
     out = np.empty(shape, dtype=bool)
     _segments_touch_convex(
-        np.broadcast_to(p0, (*shape, 2)).reshape(-1, 2),
-        np.broadcast_to(p1, (*shape, 2)).reshape(-1, 2),
-        np.broadcast_to(polygon, (*shape, *polygon.shape[-2:])).reshape(-1, *polygon.shape[-2:]),
-        out.reshape(-1),
+        _flat(p0, shape, 1), _flat(p1, shape, 1), _flat(polygon, shape, 2), out.reshape(-1)
     )
     return out
+
+
+def _flat(array: np.ndarray, shape: tuple, tail_ndim: int) -> np.ndarray:
+    """``array`` (leading axes, then ``tail_ndim`` axes) broadcast to ``(*shape, *tail)`` and seen as
+    ``(prod(shape), *tail)``: a view where its leading axes are ``shape`` already (broadcasting costs
+    several microseconds a call)."""
+    tail = array.shape[array.ndim - tail_ndim :]
+    if array.shape[: array.ndim - tail_ndim] != shape:
+        array = np.broadcast_to(array, (*shape, *tail))
+    return array.reshape(-1, *tail)
 
 
 @njit(cache=True)
