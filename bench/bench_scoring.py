@@ -2,9 +2,10 @@
 
 Rows: each case folder scored one scene at a time, the first time a scene is scored in two ways and once
 more: "structures from its cache entry" (what eval does: the scene was written as a metric-cache entry,
-with its scoring structures, and read back, untimed; the timed call computes the object arrays and the
-metrics), "structures built in the call" (a fresh scene: the timed call also builds the map's polygon
-bands, grid and centreline chunks) and "scored before" (the same scene again: nothing is built). Then the
+with its scoring structures and object summaries, and read back, untimed; the timed call makes the
+object rows and corners its searches reach and computes the metrics), "structures built in the call" (a
+fresh scene: the timed call also builds the map's polygon bands, grid and centreline chunks and the
+object summaries) and "scored before" (the same scene again: nothing is built). Then the
 realistic folders batched in one `score_scenes` call, first time, both ways; then P proposals (default
 8,192: P - 1 arcs + the PDM-Closed reference, EP normalised over the batch as PDM-Closed does) against the
 scene with the most objects, first time (built in the call) and scored before. Loading an entry is timed

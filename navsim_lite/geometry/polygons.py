@@ -93,11 +93,12 @@ def strict_contains_exact(edges: np.ndarray, points: np.ndarray) -> np.ndarray:
     return _contains_all_edges(edges, np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inside_banded(px: float, py: float, k: int, bands) -> bool:
     """Strict test of one point against flat polygon ``k`` of a `PackedPolygons` (``bands``: its
     `PackedPolygons.band_arrays`), visiting only the edges of the point's band (axes swapped where the
-    polygon's bands run along x)."""
+    polygon's bands run along x). Inlined where it is called: a call handing over the eight band arrays
+    was a quarter to a third of the ego-area pass of one proposal."""
     swap, band_low, band_height, band_start, band_count, band_members, edge_start, edges = bands
     if swap[k]:
         px, py = py, px
