@@ -96,9 +96,12 @@ def _store_corners(picked, cos, sin, corners, first, slot, pairs):
 
 
 NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair / `LazyObjects.row` of an object not made yet
+# The searches' helpers that run per object or per pair are inlined where they are called (`inline="always"`):
+# a compiled call that hands over arrays passes their structs and counts their references, which was 10-25 %
+# of a search's time.
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _request(slot, requests, o: int, f: int) -> None:
     """A search reached pair (o, f) without corners: list it once in ``requests`` (count at index 0, then
     the flat pair indices ``o * F + f``), marking it `REQUESTED` in ``slot``."""
@@ -108,7 +111,7 @@ def _request(slot, requests, o: int, f: int) -> None:
         requests[requests[0]] = o * slot.shape[1] + f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _object_row(objects, o: int) -> int:
     """The row of object o's centres and radii in the store ``objects`` (`LazyObjects.arrays`): made here
     where the store holds the boxes of its only scene, else listed once in its object requests (count at
@@ -135,7 +138,7 @@ def _search_arrays(objects):
     return objects[0], objects[1], objects[2], objects[5], objects[6], objects[7]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _make_row(frame_boxes, usable, n: int, b: int, centres, radius) -> None:
     """Row ``b`` of ``centres (B, F, 2)`` and ``radius (B, F)`` (half the diagonal; libm's hypot, which
     numpy's calls too) from object n of a scene's boxes ``(F, N, >=5)``, at the frames where it is
@@ -356,7 +359,7 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return _rectangles_overlap(a, b).reshape(lead)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _projection_separates(a, b, axis_x, axis_y) -> bool:
     a_min = a_max = a[0, 0] * axis_x + a[0, 1] * axis_y
     b_min = b_max = b[0, 0] * axis_x + b[0, 1] * axis_y
@@ -368,7 +371,7 @@ def _projection_separates(a, b, axis_x, axis_y) -> bool:
     return a_max < b_min or b_max < a_min
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rectangle_pair_overlaps(a: np.ndarray, b: np.ndarray) -> bool:
     """Separating axes of two rectangles ``(4, 2)``: the normals (-dy, dx) of edges 0 -> 1 and 1 -> 2 of
     each (all four axes are checked, as the vectorised form does)."""
@@ -406,7 +409,7 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
     return extent
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def object_contact_extent(centres, radius, usable, ego_radius, num_steps, frame_offsets, out):
     """`contact_extents` of one object, into ``out (C, 4)``, from its ``centres (F, 2)``, ``radius (F,)``
     and ``usable (F,)``: each usable frame grows the chunks whose events read it (a frame is read by the
@@ -799,7 +802,7 @@ def centre_extents(centres: np.ndarray, radius: np.ndarray, usable: np.ndarray) 
     return np.concatenate([low, high, widest[:, None]], axis=1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closest_centres(ego_centres, centres, usable, num_steps: int) -> tuple[float, int]:
     """The smallest squared distance between ``ego_centres (T, 2)`` and one object's usable ``centres (F,
     2)`` at the same step, and its earliest step (inf, -1 where there is none)."""
