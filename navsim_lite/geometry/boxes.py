@@ -39,7 +39,7 @@ def box_corners(
     corners = np.empty((*shape, 4, 2), dtype=np.float64)
     # flat views where the layout allows (a column of a C-ordered box array is one stride apart): the
     # kernel reads strided inputs, so nothing is gathered into a contiguous copy first
-    flat = [(part if part.shape == shape else np.broadcast_to(part, shape)).reshape(-1) for part in parts]
+    flat = [_flat(part, shape, 0) for part in parts]
     _corners_from_trig(*flat, corners.reshape(-1, 4, 2))
     return corners
 
@@ -125,10 +125,7 @@ def _object_row(objects, o: int) -> int:
             requests[0] += 1
             requests[requests[0]] = o
         return -1
-    _make_row(boxes, usable[o], o, made[0], centres, radius)
-    row[o] = made[0]
-    made[0] += 1
-    return row[o]
+    return _make_row(boxes, usable[o], o, o, row, made, centres, radius)
 
 
 @njit(cache=True)
@@ -139,11 +136,13 @@ def _search_arrays(objects):
 
 
 @njit(cache=True, inline="always")
-def _make_row(frame_boxes, usable, n: int, b: int, centres, radius) -> None:
-    """Row ``b`` of ``centres (B, F, 2)`` and ``radius (B, F)`` (half the diagonal; libm's hypot, which
-    numpy's calls too) from object n of a scene's boxes ``(F, N, >=5)``, at the frames where it is
-    ``usable (F,)`` (the searches read no other). hypot is most of the work, and an object's size rarely
-    changes: it is taken again only where it does."""
+def _make_row(frame_boxes, usable, n: int, o: int, row, made, centres, radius) -> int:
+    """The next row (``made[0]``, then counted) of ``centres (B, F, 2)`` and ``radius (B, F)`` (half the
+    diagonal; libm's hypot, which numpy's calls too), returned and set as store object o's ``row``, from
+    object n of a scene's boxes ``(F, N, >=5)``, at the frames where it is ``usable (F,)`` (the searches
+    read no other). hypot is most of the work, and an object's size rarely changes: it is taken again only
+    where it does."""
+    b = made[0]
     length = width = half_diagonal = np.nan
     for f in range(frame_boxes.shape[0]):
         if not usable[f]:
@@ -153,6 +152,9 @@ def _make_row(frame_boxes, usable, n: int, b: int, centres, radius) -> None:
             length, width = frame_boxes[f, n, 3], frame_boxes[f, n, 4]
             half_diagonal = math.hypot(length, width) / 2.0
         radius[b, f] = half_diagonal
+    row[o] = b
+    made[0] = b + 1
+    return b
 
 
 @njit(cache=True)
@@ -160,9 +162,7 @@ def _make_rows(frame_boxes, usable, objects, base: int, row, made, centres, radi
     """`_make_row` of each of a scene's ``objects`` (their places in it, ``usable (O, F)`` of all the
     store's objects), its objects numbered from ``base`` in the store."""
     for n in objects:
-        _make_row(frame_boxes, usable[base + n], n, made[0], centres, radius)
-        row[base + n] = made[0]
-        made[0] += 1
+        _make_row(frame_boxes, usable[base + n], n, base + n, row, made, centres, radius)
 
 
 class LazyObjects:
@@ -352,8 +352,7 @@ def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     adjacent edges per rectangle are all the separating axes there are (half the projections); compiled,
     with each projection rounded as the einsum of `convex_overlap` rounds it (x * axis_x + y * axis_y)."""
     lead = np.broadcast_shapes(a.shape[:-2], b.shape[:-2])
-    a = np.broadcast_to(np.asarray(a, dtype=np.float64), lead + (4, 2)).reshape(-1, 4, 2)
-    b = np.broadcast_to(np.asarray(b, dtype=np.float64), lead + (4, 2)).reshape(-1, 4, 2)
+    a, b = (_flat(np.asarray(x, dtype=np.float64), lead, 2) for x in (a, b))
     if a.flags.writeable != b.flags.writeable:  # the kernel loops over (a[i], b[i]): one array type
         a, b = (x if x.flags.writeable else x.copy() for x in (a, b))
     return _rectangles_overlap(a, b).reshape(lead)
@@ -454,8 +453,8 @@ def first_box_contacts(
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. An object whose
     centres' box over all frames, grown as the extents are, is apart from the box of all the row's moved
     centres is skipped whole (most of a crop's objects: their rows and chunk extents are never made), and
-    per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents are apart. Both boxes only grow what the circle test accepts (rounding is monotone), so neither skips
-    a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
+    per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents are apart. Both boxes only grow what the
+    circle test accepts (rounding is monotone), so neither skips a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
     0.9 s."""
     corners, slot, requests, centres, radius, usable = _search_arrays(objects)
     num_rows, num_steps = ego_centres.shape[:2]
