@@ -61,8 +61,3 @@ def seconds(step, interval_s: float) -> float | None:
 def explained_rows(mask: np.ndarray, explain: bool):
     """Rows to write explanations for, as Python ints (none when explanations are switched off)."""
     return np.flatnonzero(mask).tolist() if explain else ()
-
-
-def explained_pairs(mask: np.ndarray, explain: bool):
-    """(row, object) pairs to write explanations for, in row order, as Python ints."""
-    return zip(*(index.tolist() for index in np.nonzero(mask)), strict=True) if explain else ()

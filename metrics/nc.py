@@ -5,7 +5,9 @@ list for the rest of the horizon, while an at-fault contact keeps it. So an obje
 *first* contact is at fault, and the collision time is that first contact. This is what is computed here,
 for all proposals and objects at once.
 
-Shapes: contacts ``(R, T, N)`` (R proposals, T steps, N objects of the row's scene); per object ``(R, N)``.
+Shapes: contacts ``(R, T, N)`` (R proposals, T steps, N objects of the row's scene); per object ``(R, N)``;
+first contacts ``(E,)``, one per (proposal, object) that has one (a few per proposal: a vocabulary of
+thousands of proposals in a crowded scene has a few thousand, of 1.5 million pairs).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from numba import vectorize
 
 from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, polygon_centroid, segment_overlaps_convex
 from navsim_lite.geometry.se2 import relative_angle
-from navsim_lite.metrics.base import Explanation, MetricOutput, explained_pairs, seconds
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
 
 if TYPE_CHECKING:
     from navsim_lite.scoring.rows import ProposalRows
@@ -84,16 +86,16 @@ def at_fault(collision_type, ego_in_multiple_lanes_or_off_road):
 
 
 def no_at_fault_collisions(
-    first_step: np.ndarray, first_at_fault: np.ndarray, is_agent: np.ndarray
+    num_proposals: int, proposal: np.ndarray, step: np.ndarray, at_fault: np.ndarray, is_agent: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """NC ``(P,)`` and the step of the first at-fault collision ``(P,)`` (inf if none).
-
-    ``first_step (P, N)``: step of each object's first contact (-1: none); ``first_at_fault (P, N)``: whether
-    that contact is at fault; ``is_agent (N,)`` or ``(P, N)``: vehicle/pedestrian/bicycle/ego (0) vs static object (0.5)."""
-    counted = first_at_fault & (first_step >= 0)
-    penalty = np.where(is_agent, 0.0, STATIC_OBJECT_SCORE)
-    scores = np.where(counted, penalty, 1.0).min(axis=1, initial=1.0)
-    steps = np.where(counted, first_step, np.inf).min(axis=1, initial=np.inf)
+    """NC ``(P,)`` and the step of the first at-fault collision ``(P,)`` (inf if none), from the first
+    contacts ``(E,)`` of each (proposal, object): its ``proposal`` and ``step``, whether it is ``at_fault``
+    and whether the object ``is_agent`` (vehicle/pedestrian/bicycle/ego: 0) or a static object (0.5)."""
+    proposal, step = proposal[at_fault], step[at_fault]
+    scores = np.ones(num_proposals)
+    np.minimum.at(scores, proposal, np.where(is_agent[at_fault], 0.0, STATIC_OBJECT_SCORE))
+    steps = np.full(num_proposals, np.inf)
+    np.minimum.at(steps, proposal, step)
     return scores, steps
 
 
@@ -115,17 +117,12 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
         coords[p_idx, t_idx, FRONT_LEFT], coords[p_idx, t_idx, FRONT_RIGHT], corners
     )
     kinds = classify_collisions(rows.speeds[p_idx, t_idx], pack.stopped[o_idx], angle, front)
-    collision_types = np.zeros(first_step.shape, dtype=np.int64)
-    first_at_fault = np.zeros(first_step.shape, dtype=bool)
-    collision_types[p_idx, n_idx] = kinds
-    first_at_fault[p_idx, n_idx] = at_fault(kinds, rows.risky_area[p_idx, t_idx])
-    nc, collision_step = no_at_fault_collisions(
-        first_step, first_at_fault, pack.row_objects(pack.is_agent, row_scene, False)
-    )
+    counted = at_fault(kinds, rows.risky_area[p_idx, t_idx])
+    nc, collision_step = no_at_fault_collisions(rows.num_rows, p_idx, t_idx, counted, pack.is_agent[o_idx])
     explanations = []
-    for p, n in explained_pairs(first_at_fault & (first_step >= 0), rows.explain):
-        step = int(first_step[p, n])
-        kind = _COLLISION_NAMES[collision_types[p, n]]
+    for k in explained_rows(counted, rows.explain):  # in row order, as np.nonzero lists them
+        p, n, step = int(p_idx[k]), int(n_idx[k]), int(t_idx[k])
+        kind = _COLLISION_NAMES[kinds[k]]
         token, type_name = rows.describe(p, n)
         at = seconds(step, rows.interval_s)
         explanations.append((p, Explanation(

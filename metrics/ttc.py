@@ -5,7 +5,8 @@ against the logged boxes at step i + delta. Events are visited in (step, delta) 
 event puts the object on the proposal's skip list, and events while the ego is slower than 0.005 m/s are
 skipped without listing. So TTC fails exactly when some object's first counted event is a violation.
 
-Shapes: events ``(R, T', D, N)`` (R proposals, T' ego steps, D projections, N objects of the row's scene).
+Shapes: events ``(R, T', D, N)`` (R proposals, T' ego steps, D projections, N objects of the row's scene);
+first events ``(E,)``, one per (proposal, object) that has one.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from numba import vectorize
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.se2 import relative_angle
-from navsim_lite.metrics.base import Explanation, MetricOutput, explained_pairs, seconds
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
 
 if TYPE_CHECKING:
     from navsim_lite.scoring.rows import ProposalRows
@@ -50,13 +51,15 @@ def is_violation(relative_angle, ego_in_risky_area):
 
 
 def time_to_collision_within_bound(
-    first_flat: np.ndarray, first_violates: np.ndarray, num_projections: int = len(PROJECTION_STEPS)
+    num_proposals: int, proposal: np.ndarray, step: np.ndarray, violates: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """TTC ``(P,)`` and the ego step of the first violation ``(P,)`` (inf if none) from each object's first
-    event ``(P, N)`` and whether it violates ``(P, N)``."""
-    counted = first_violates & (first_flat >= 0)
-    scores = np.where(counted.any(axis=1), 0.0, 1.0)
-    steps = np.where(counted, first_flat // num_projections, np.inf).min(axis=1, initial=np.inf)
+    """TTC ``(P,)`` and the ego step of the first violation ``(P,)`` (inf if none), from the first events
+    ``(E,)`` of each (proposal, object): its ``proposal``, ego ``step`` and whether it ``violates``."""
+    proposal, step = proposal[violates], step[violates]
+    scores = np.ones(num_proposals)
+    scores[proposal] = 0.0
+    steps = np.full(num_proposals, np.inf)
+    np.minimum.at(steps, proposal, step)
     return scores, steps
 
 
@@ -84,11 +87,11 @@ def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOut
         states[p_idx, t_idx, :3], pack.objects.centroids_at(pack.object_index(row_scene[p_idx], n_idx), frame)
     )
     risky = rows.risky_area[p_idx, t_idx] | rows.rear_axle_in_intersection[p_idx, t_idx]
-    first_violates = np.zeros(first_flat.shape, dtype=bool)
-    first_violates[p_idx, n_idx] = is_violation(angle, risky)
-    ttc, ttc_step = time_to_collision_within_bound(first_flat, first_violates, d)
+    violates = is_violation(angle, risky)
+    ttc, ttc_step = time_to_collision_within_bound(rows.num_rows, p_idx, t_idx, violates)
     explanations = []
-    for p, n in explained_pairs(first_violates, rows.explain):
+    for k in explained_rows(violates, rows.explain):  # in row order, as np.nonzero lists them
+        p, n = int(p_idx[k]), int(n_idx[k])
         step, delta = divmod(int(first_flat[p, n]), d)
         token, type_name = rows.describe(p, n)
         at = seconds(step, rows.interval_s)

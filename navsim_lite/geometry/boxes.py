@@ -95,6 +95,7 @@ def _store_corners(picked, cos, sin, corners, first, slot, pairs):
         slot[o, f] = first + i
 
 
+MAKE_ALL_ROWS = 64  # fewer rows search again in microseconds: there the lazy store makes only what they read
 NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair / `LazyObjects.row` of an object not made yet
 # The searches' helpers that run per object or per pair are inlined where they are called (`inline="always"`):
 # a compiled call that hands over arrays passes their structs and counts their references, which was 10-25 %
@@ -112,13 +113,15 @@ def _request(slot, requests, o: int, f: int) -> None:
 
 
 @njit(cache=True, inline="always")
-def _object_row(objects, o: int) -> int:
-    """The row of object o's centres and radii in the store ``objects`` (`LazyObjects.arrays`): made here
-    where the store holds the boxes of its only scene, else listed once in its object requests (count at
-    index 0, then the objects) and marked `REQUESTED`: -1, to be made before the search runs again."""
+def _object_row(objects, rows, o: int) -> int:
+    """The row of object o's centres and radii in the store ``objects`` (`LazyObjects.arrays`), whose
+    ``rows`` the search holds: made here where the store holds the boxes of its only scene, else listed
+    once in its object requests (count at index 0, then the objects) and marked `REQUESTED`: -1, to be made
+    before the search runs again. Only a miss unpacks the store: taking its arrays out of the tuple costs
+    reference counting at every call, which was a fifth of a search over thousands of rows."""
+    if rows[o] >= 0:
+        return rows[o]
     row, made, centres, radius, usable, requests, boxes = objects[3:]
-    if row[o] >= 0:
-        return row[o]
     if boxes.shape[1] == 0:  # several scenes: their boxes are apart, `LazyObjects.read_by` makes it
         if row[o] == NOT_COMPUTED:
             row[o] = REQUESTED
@@ -131,8 +134,9 @@ def _object_row(objects, o: int) -> int:
 @njit(cache=True)
 def _search_arrays(objects):
     """What a search reads of the store ``objects`` (`LazyObjects.arrays`): ``corners, slot, requests``
-    (of pairs) and the object rows' ``centres, radius`` and ``usable (O, F)``; rows through `_object_row`."""
-    return objects[0], objects[1], objects[2], objects[5], objects[6], objects[7]
+    (of pairs), the objects' ``rows`` (through `_object_row`), the rows' ``centres, radius`` and ``usable
+    (O, F)``."""
+    return objects[0], objects[1], objects[2], objects[3], objects[5], objects[6], objects[7]
 
 
 @njit(cache=True, inline="always")
@@ -228,6 +232,15 @@ class LazyObjects:
             _make_rows(self.scene_boxes[s], self.usable, objects[bounds[s] : bounds[s + 1]] - base, base,
                        self.row, self.made, self.centres, self.radius)  # fmt: skip
 
+    def make_all(self) -> None:
+        """Make every object's row and the corners of every usable pair not made yet."""
+        missing = np.flatnonzero(self.row < 0)
+        if len(missing):
+            self._make_rows(missing)
+        pairs = np.flatnonzero(self.usable.ravel() & (self.slot.ravel() < 0))
+        if len(pairs):
+            self._compute_flat(pairs)
+
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
         yet."""
@@ -271,13 +284,21 @@ class LazyObjects:
         return (self.corners, self.slot, self._requests, self.row, self.made, self.centres, self.radius,
                 self.usable, self._object_requests, self._source)  # fmt: skip
 
-    def read_by(self, kernel):
+    def read_by(self, kernel, num_rows: int = 1):
         """``kernel(arrays)`` of the store's `arrays`: a search that reads an object's rows through
         `_object_row` and the corners of a pair only where its ``slot`` is >= 0, listing each pair it
         reached without them in ``requests`` (`_request`) (`first_box_contacts`, `nearest_boxes`, which
         search again only what they left unknown): run until it requests none, making what it requested in
         between (twice at most where it requests all it could read after a miss, as those do; three times
-        for a store of several scenes, whose rows are requested too)."""
+        for a store of several scenes, whose rows are requested too).
+
+        A search of ``num_rows`` ego rows, at least `MAKE_ALL_ROWS` and as many as the store's objects (a
+        vocabulary of plans in one scene), reaches nearly every object, and each miss costs a second search
+        of every row that met it: there every row and every usable pair's corners are made first
+        (`make_all`), and it runs once (8,192 plans in a nuScenes scene of 181 objects: 9,000 pairs, about a
+        millisecond, against tens for the second searches)."""
+        if num_rows >= max(len(self.row), MAKE_ALL_ROWS):
+            self.make_all()
         requests, object_requests = self._requests, self._object_requests
         while True:
             requests[0] = object_requests[0] = 0
@@ -373,15 +394,14 @@ def _projection_separates(a, b, axis_x, axis_y) -> bool:
 @njit(cache=True, inline="always")
 def _rectangle_pair_overlaps(a: np.ndarray, b: np.ndarray) -> bool:
     """Separating axes of two rectangles ``(4, 2)``: the normals (-dy, dx) of edges 0 -> 1 and 1 -> 2 of
-    each (all four axes are checked, as the vectorised form does)."""
-    overlap = True
+    each, until one separates them (the vectorised form checks all four; the answer is the same)."""
     for rectangle in (a, b):
         for e in range(2):
             dx = rectangle[e + 1, 0] - rectangle[e, 0]
             dy = rectangle[e + 1, 1] - rectangle[e, 1]
             if _projection_separates(a, b, -dy, dx):
-                overlap = False
-    return overlap
+                return False
+    return True
 
 
 @njit(cache=True)
@@ -394,13 +414,15 @@ def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offsets):
-    """``(O, C, 4)`` the object side of `first_box_contacts`, which depends on the scene only (so a scene
-    scored again reuses it): per object and chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps, the box
-    (min x, min y, max x, max y) of its usable centres in the frames the chunk's events read (``t +
-    frame_offsets``), grown by its radius, ``ego_radius`` and a margin wider than the circle test's.
-    Objects object-major, ``centres (O, F, 2)``, ``radius (O, F)`` and ``usable (O, F)``; `first_box_contacts`
-    computes only those of the objects a row may reach (`object_contact_extent`), this all of them."""
-    extent = np.empty((len(usable), (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK, 4))
+    """``(O, C, D, 4)`` the object side of `first_box_contacts`, which depends on the scene only (so a scene
+    scored again reuses it): per object, chunk of `CONTACT_CHUNK` of ``num_steps`` ego steps and frame
+    offset d, the box (min x, min y, max x, max y) of its usable centres in the frames the chunk's events
+    of offset d read (``t + frame_offsets[d]``), grown by its radius, ``ego_radius`` and a margin wider than
+    the circle test's. Objects object-major, ``centres (O, F, 2)``, ``radius (O, F)`` and ``usable (O,
+    F)``; `first_box_contacts` computes only those of the objects a row may reach
+    (`object_contact_extent`), this all of them."""
+    num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
+    extent = np.empty((len(usable), num_chunks, len(frame_offsets), 4))
     for o in range(len(usable)):
         object_contact_extent(
             centres[o], radius[o], usable[o], ego_radius, num_steps, frame_offsets, extent[o]
@@ -410,28 +432,27 @@ def contact_extents(centres, radius, usable, ego_radius, num_steps, frame_offset
 
 @njit(cache=True, inline="always")
 def object_contact_extent(centres, radius, usable, ego_radius, num_steps, frame_offsets, out):
-    """`contact_extents` of one object, into ``out (C, 4)``, from its ``centres (F, 2)``, ``radius (F,)``
-    and ``usable (F,)``: each usable frame grows the chunks whose events read it (a frame is read by the
-    steps t with t + offset = f, the last chunk ending at step ``num_steps - 1``)."""
-    num_chunks = len(out)
-    low_offset, high_offset = frame_offsets.min(), frame_offsets.max()
-    out[:, :2], out[:, 2:] = np.inf, -np.inf
-    for f in range(min(len(usable), num_steps + high_offset)):
+    """`contact_extents` of one object, into ``out (C, D, 4)``, from its ``centres (F, 2)``, ``radius
+    (F,)`` and ``usable (F,)``: each usable frame f grows, per offset d, the chunk of the step that reads it
+    (t = f - ``frame_offsets[d]``, if 0 <= t < ``num_steps``)."""
+    out[:, :, :2], out[:, :, 2:] = np.inf, -np.inf
+    for f in range(len(usable)):
         if not usable[f]:
             continue
         reach = radius[f] + ego_radius + 1e-3
         low_x, low_y = centres[f, 0] - reach, centres[f, 1] - reach
         high_x, high_y = centres[f, 0] + reach, centres[f, 1] + reach
-        for c in range(
-            max(f - high_offset, 0) // CONTACT_CHUNK, min((f - low_offset) // CONTACT_CHUNK + 1, num_chunks)
-        ):
-            out[c, 0], out[c, 1] = min(out[c, 0], low_x), min(out[c, 1], low_y)
-            out[c, 2], out[c, 3] = max(out[c, 2], high_x), max(out[c, 3], high_y)
+        for d in range(len(frame_offsets)):
+            t = f - frame_offsets[d]
+            if 0 <= t < num_steps:
+                box = out[t // CONTACT_CHUNK, d]
+                box[0], box[1] = min(box[0], low_x), min(box[1], low_y)
+                box[2], box[3] = max(box[2], high_x), max(box[3], high_y)
 
 
 @njit(cache=True)
 def first_box_contacts(
-    ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius,
+    ego_coords, velocity, offsets_s, frame_offsets, active, ego_radius,
     objects, whole_extents, object_start, group, extent, extent_known, out,
 ):  # fmt: skip
     """``out (R, max_objects)``, returned: for each row and object n of its scene, the first event ``t * D
@@ -439,12 +460,13 @@ def first_box_contacts(
     t] * offsets_s[d]``, touches the object's box of frame ``t + frame_offsets[d]``, visiting events in (t,
     d) order and only steps where ``active[r, t]``; searched where ``out`` holds -2, kept elsewhere.
 
-    Ego: boxes ``(R, T, 4, 2)``, centres ``(R, T, 2)``, velocity ``(R, T, 2)``, bounding-circle radius
-    ``ego_radius``. Objects, all scenes' numbered in one sequence (O in all; scene g holds objects
+    Ego: corners FL, RL, RR, FR and centre ``ego_coords (R, >=T, 5, 2)`` (`ego_coords`, read as they are:
+    no corners or centres gathered into arrays of their own), velocity ``(R, T, 2)``, bounding-circle
+    radius ``ego_radius``. Objects, all scenes' numbered in one sequence (O in all; scene g holds objects
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``), in the store ``objects``
     (`LazyObjects.arrays`): object o's centres, bounding-circle radii and usable frames at its row
     (`_object_row`), pair (o, f)'s corners at ``corners[slot[o, f]]``, read only where ``slot (O, F)`` is
-    >= 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, 4)``: their `contact_extents`
+    >= 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, D, 4)``: their `contact_extents`
     for these T steps, frame offsets and ego radius where ``extent_known (O,)``, the others computed here
     where a row needs them (and marked). An object whose row is requested, or a pair without corners
     (requested, `_request`, with every pair it could read after it for that object), leaves the result -2
@@ -453,48 +475,50 @@ def first_box_contacts(
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. An object whose
     centres' box over all frames, grown as the extents are, is apart from the box of all the row's moved
     centres is skipped whole (most of a crop's objects: their rows and chunk extents are never made), and
-    per chunk of `CONTACT_CHUNK` steps, a pair whose swept extents are apart. Both boxes only grow what the
-    circle test accepts (rounding is monotone), so neither skips a contact. NC is the case D = 1 with no offset; TTC projects the ego straight ahead by 0, 0.3, 0.6 and
-    0.9 s."""
-    corners, slot, requests, centres, radius, usable = _search_arrays(objects)
-    num_rows, num_steps = ego_centres.shape[:2]
+    per chunk of `CONTACT_CHUNK` steps and offset, the events whose swept extents are apart (per offset:
+    the ego projected 0.9 s ahead is metres from where it is at 0.3 s, so one box over all offsets met
+    several times as many objects). Both boxes only grow what the circle test accepts (rounding is
+    monotone), so neither skips a contact. NC is the case D = 1 with no offset; TTC projects the ego
+    straight ahead by 0, 0.3, 0.6 and 0.9 s."""
+    corners, slot, requests, rows, centres, radius, usable = _search_arrays(objects)
+    num_rows, num_steps = active.shape
     num_offsets = len(offsets_s)
     num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
     moved = np.empty((4, 2))
-    swept = np.empty((num_chunks, 4))  # per chunk: the box of the row's moved centres
-    swept_all = np.empty(4)  # theirs over all chunks
+    swept = np.empty((num_chunks, num_offsets, 4))  # per chunk and offset: the box of the row's moved centres
+    swept_all = np.empty(4)  # theirs over all chunks and offsets
     for r in range(num_rows):
         g = group[r]
         num_objects = object_start[g + 1] - object_start[g]
         out[r, num_objects:] = -1
         if not (out[r, :num_objects] == -2).any():
             continue
-        swept[:, :2], swept[:, 2:] = np.inf, -np.inf
+        swept[:, :, :2], swept[:, :, 2:] = np.inf, -np.inf
         for t in range(num_steps):
             if active[r, t]:
                 c = t // CONTACT_CHUNK
                 for d in range(num_offsets):
-                    x = ego_centres[r, t, 0] + velocity[r, t, 0] * offsets_s[d]
-                    y = ego_centres[r, t, 1] + velocity[r, t, 1] * offsets_s[d]
-                    swept[c, 0], swept[c, 2] = min(swept[c, 0], x), max(swept[c, 2], x)
-                    swept[c, 1], swept[c, 3] = min(swept[c, 1], y), max(swept[c, 3], y)
-        swept_all[0], swept_all[1] = swept[:, 0].min(), swept[:, 1].min()
-        swept_all[2], swept_all[3] = swept[:, 2].max(), swept[:, 3].max()
+                    x = ego_coords[r, t, CENTER, 0] + velocity[r, t, 0] * offsets_s[d]
+                    y = ego_coords[r, t, CENTER, 1] + velocity[r, t, 1] * offsets_s[d]
+                    swept[c, d, 0], swept[c, d, 2] = min(swept[c, d, 0], x), max(swept[c, d, 2], x)
+                    swept[c, d, 1], swept[c, d, 3] = min(swept[c, d, 1], y), max(swept[c, d, 3], y)
+        swept_all[0], swept_all[1] = swept[:, :, 0].min(), swept[:, :, 1].min()
+        swept_all[2], swept_all[3] = swept[:, :, 2].max(), swept[:, :, 3].max()
         for n in range(num_objects):
             if out[r, n] != -2:
                 continue
             o = object_start[g] + n
-            whole = whole_extents[o]
-            reach = whole[4] + ego_radius + 1e-3
+            # elements, not row views: a view counts references, and this runs for every row and object
+            reach = whole_extents[o, 4] + ego_radius + 1e-3
             if (
-                swept_all[2] < whole[0] - reach
-                or whole[2] + reach < swept_all[0]
-                or swept_all[3] < whole[1] - reach
-                or whole[3] + reach < swept_all[1]
+                swept_all[2] < whole_extents[o, 0] - reach
+                or whole_extents[o, 2] + reach < swept_all[0]
+                or swept_all[3] < whole_extents[o, 1] - reach
+                or whole_extents[o, 3] + reach < swept_all[1]
             ):
                 out[r, n] = -1
                 continue
-            b = _object_row(objects, o)
+            b = _object_row(objects, rows, o)
             if b < 0:  # searched again once its row is made
                 continue
             if not extent_known[o]:
@@ -503,24 +527,27 @@ def first_box_contacts(
                 extent_known[o] = True
             found, unknown = -1, False
             for c in range(num_chunks):
-                box = extent[o, c]
-                if (
-                    swept[c, 2] < box[0]
-                    or box[2] < swept[c, 0]
-                    or swept[c, 3] < box[1]
-                    or box[3] < swept[c, 1]
-                ):
+                near = 0  # bit d: the chunk's boxes of offset d meet
+                for d in range(num_offsets):
+                    if not (
+                        swept[c, d, 2] < extent[o, c, d, 0]
+                        or extent[o, c, d, 2] < swept[c, d, 0]
+                        or swept[c, d, 3] < extent[o, c, d, 1]
+                        or extent[o, c, d, 3] < swept[c, d, 1]
+                    ):
+                        near |= 1 << d
+                if near == 0:
                     continue
                 for t in range(c * CONTACT_CHUNK, min((c + 1) * CONTACT_CHUNK, num_steps)):
                     if not active[r, t]:
                         continue
                     for d in range(num_offsets):
                         f = t + frame_offsets[d]
-                        if not usable[o, f]:
+                        if not (near >> d) & 1 or not usable[o, f]:
                             continue
                         vx, vy = velocity[r, t, 0] * offsets_s[d], velocity[r, t, 1] * offsets_s[d]
-                        dx = ego_centres[r, t, 0] + vx - centres[b, f, 0]
-                        dy = ego_centres[r, t, 1] + vy - centres[b, f, 1]
+                        dx = ego_coords[r, t, CENTER, 0] + vx - centres[b, f, 0]
+                        dy = ego_coords[r, t, CENTER, 1] + vy - centres[b, f, 1]
                         reach = ego_radius + radius[b, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
@@ -531,8 +558,8 @@ def first_box_contacts(
                         if unknown:
                             continue
                         for v in range(4):
-                            moved[v, 0] = ego_boxes[r, t, v, 0] + vx
-                            moved[v, 1] = ego_boxes[r, t, v, 1] + vy
+                            moved[v, 0] = ego_coords[r, t, v, 0] + vx
+                            moved[v, 1] = ego_coords[r, t, v, 1] + vy
                         if _rectangle_pair_overlaps(moved, corners[slot[o, f]]):
                             found = t * num_offsets + d
                             break
@@ -837,7 +864,7 @@ def nearest_boxes(
     is below that distance, so a row costs a few squared centre distances per object and a few exact
     distances. A pair is skipped only where it is surely farther (in floating point too: rounding is
     monotone) than the best so far, so the order of the visits does not change the result."""
-    corners, slot, requests, centres, radius, usable = _search_arrays(objects)
+    corners, slot, requests, rows, centres, radius, usable = _search_arrays(objects)
     num_rows, num_steps = ego_centres.shape[0], ego_centres.shape[1]
     most = 0
     for g in range(len(object_start) - 1):
@@ -853,9 +880,8 @@ def nearest_boxes(
         high_x, high_y = ego_centres[r, :, 0].max(), ego_centres[r, :, 1].max()
         start, start_bound = -1, np.inf
         for n in range(num_objects):
-            box = extents[base + n]
-            gap_x = max(box[0] - high_x, low_x - box[2], 0.0)
-            gap_y = max(box[1] - high_y, low_y - box[3], 0.0)
+            gap_x = max(extents[base + n, 0] - high_x, low_x - extents[base + n, 2], 0.0)
+            gap_y = max(extents[base + n, 1] - high_y, low_y - extents[base + n, 3], 0.0)
             closest_by_object[n] = gap_x * gap_x + gap_y * gap_y
             if closest_by_object[n] < start_bound:
                 start, start_bound = n, closest_by_object[n]
@@ -865,7 +891,7 @@ def nearest_boxes(
             n = start if k < 0 else k
             if (k >= 0 and n == start) or closest_by_object[n] > closest:
                 continue
-            b = _object_row(objects, base + n)
+            b = _object_row(objects, rows, base + n)
             if b < 0:
                 unmade = True
                 continue
@@ -889,7 +915,7 @@ def nearest_boxes(
             reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
             if closest_by_object[n] > reach * reach:  # so is every step's below
                 continue
-            b = _object_row(objects, base + n)
+            b = _object_row(objects, rows, base + n)
             if b < 0:
                 unknown = True
                 continue

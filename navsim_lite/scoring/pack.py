@@ -77,7 +77,7 @@ class ScenePack:
     def contact_extents(
         self, ego_radius: float, num_steps: int, frame_offsets: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The store of `boxes.contact_extents` of the objects ``(O, C, 4)`` and which of them are known
+        """The store of `boxes.contact_extents` of the objects ``(O, C, D, 4)`` and which of them are known
         ``(O,)``, which `first_box_contacts` fills where a row needs them (most objects of a crop are far
         from every row), kept per (ego radius, steps, frame offsets): NC and TTC of a scene scored again
         reuse them."""
@@ -86,7 +86,7 @@ class ScenePack:
         if cached is None:
             num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
             cached = self._contact_extents[key] = (
-                np.empty((self.num_objects, num_chunks, 4)),
+                np.empty((self.num_objects, num_chunks, len(frame_offsets), 4)),
                 np.zeros(self.num_objects, dtype=bool),
             )
         return cached
@@ -99,14 +99,6 @@ class ScenePack:
     def object_index(self, scene: np.ndarray, obj: np.ndarray) -> np.ndarray:
         """The flat object index of object ``obj`` (its place in its scene) of scene ``scene``."""
         return self.object_start[scene] + obj
-
-    def row_objects(self, values: np.ndarray, row_scene: np.ndarray, fill) -> np.ndarray:
-        """``(R, max_objects)``: per-object ``values (O,)`` of each row's scene, ``fill`` beyond its objects."""
-        counts = np.diff(self.object_start)[row_scene]
-        present = np.arange(self.max_objects)[None, :] < counts[:, None]
-        out = np.full(present.shape, fill, dtype=values.dtype)
-        out[present] = values[(self.object_start[row_scene][:, None] + np.arange(self.max_objects))[present]]
-        return out
 
     @classmethod
     def build(cls, scenes: list[ScoringScene]) -> ScenePack:

@@ -147,7 +147,7 @@ class ProposalRows:
         moved by ``velocity (R, T, 2)`` times ``offsets_s[d]``, touches the objects of frame
         ``t + frame_offsets[d]`` of its scene, over the steps where ``active (R, T)``
         (`boxes.first_box_contacts`). Defaults: the boxes as they are, at their own frame, every step."""
-        pack, steps = self.pack, slice(0, num_steps)
+        pack = self.pack
         frame_offsets = (
             np.zeros(1, dtype=np.int64)
             if frame_offsets is None
@@ -157,17 +157,15 @@ class ProposalRows:
             velocity = np.zeros((self.num_rows, num_steps, 2))
         if active is None:
             active = np.ones((self.num_rows, num_steps), dtype=bool)
-        ego_boxes = np.ascontiguousarray(self.ego_boxes[:, steps])
-        ego_centres = np.ascontiguousarray(self.centres[:, steps])
         velocity = np.ascontiguousarray(velocity, dtype=np.float64)
         offsets_s = np.zeros(1) if offsets_s is None else np.asarray(offsets_s, dtype=np.float64)
         active = np.ascontiguousarray(active)
         extent, extent_known = pack.contact_extents(self.ego_radius, num_steps, frame_offsets)
         out = np.full((self.num_rows, pack.max_objects), -2, dtype=np.int64)  # -2: to search
         return pack.objects.read_by(lambda objects: first_box_contacts(
-            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, self.ego_radius,
+            self.coords, velocity, offsets_s, frame_offsets, active, self.ego_radius,
             objects, pack.centre_extents, pack.object_start, self.row_scene, extent, extent_known, out,
-        ))  # fmt: skip
+        ), self.num_rows)  # fmt: skip
 
     def closest_approach(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The exact smallest distance ``(R,)`` between each row's ego box and the objects of its scene at
@@ -178,7 +176,7 @@ class ProposalRows:
         return pack.objects.read_by(lambda objects: nearest_boxes(
             self.ego_boxes, self.centres, self.ego_radius, objects, pack.centre_extents,
             pack.object_start, self.row_scene, *found,
-        ))  # fmt: skip
+        ), self.num_rows)  # fmt: skip
 
     def describe(self, row: int, obj: int) -> tuple[str, str]:
         """Token and track-type name of object ``obj`` of row ``row``'s scene."""

@@ -241,6 +241,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     ego_centres = np.cumsum(rng.normal(0, 1.0, (rows, steps, 2)), axis=1)
     ego_heading = rng.uniform(-np.pi, np.pi, (rows, steps))
     ego_boxes = box_corners(ego_centres, ego_heading, 2.588, 1.1485)
+    ego_coords = np.concatenate([ego_boxes, ego_centres[:, :, None]], axis=2)
     velocity = rng.normal(0, 4.0, (rows, steps, 2))
     active = rng.random((rows, steps)) < 0.85
     centres = rng.uniform(-8, 8, (groups, frames, objects, 2))
@@ -269,7 +270,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
         out = np.full((rows, objects), -2, dtype=np.int64)
         extents = (extent, np.ones(len(extent), dtype=bool)) if extents is None else extents
         return lambda store: first_box_contacts(
-            ego_boxes, ego_centres, velocity, offsets_s, frame_offsets, active, ego_radius, store, whole,
+            ego_coords, velocity, offsets_s, frame_offsets, active, ego_radius, store, whole,
             object_start, group, *extents, out,
         )  # fmt: skip
 
@@ -364,7 +365,7 @@ def test_lazy_objects_of_scenes_apart_equal_each_scenes_boxes():
 
     def failing_search(store):
         _request(store[1], store[2], *np.argwhere(~wanted)[0])
-        assert _object_row(store, 1) == -1  # requested: the store holds several scenes
+        assert _object_row(store, store[3], 1) == -1  # requested: the store holds several scenes
         raise RuntimeError("stopped")
 
     with pytest.raises(RuntimeError):

@@ -44,14 +44,17 @@ def test_at_fault_rules():
 
 
 def test_nc_counts_only_first_contacts_and_scores_static_objects_half():
-    # object 0 (vehicle): first contact at t=0 at fault -> NC 0; object 1 (cone): at fault -> 0.5;
-    # object 2: first contact not at fault (e.g. rear-ended) -> ignored for ever. (The first contacts
-    # themselves come from `boxes.first_box_contacts`, tested in test_fast_paths.)
-    first = np.array([[0, -1, -1], [-1, 2, -1], [-1, -1, 1]])  # object 0 overlaps at t = 0
-    first_at_fault = np.array([[True, False, False], [False, True, False], [False, False, False]])
-    scores, steps = nc.no_at_fault_collisions(first, first_at_fault, np.array([True, False, True]))
-    assert scores.tolist() == [0.0, 0.5, 1.0]
-    assert steps.tolist() == [0.0, 2.0, np.inf]
+    # One first contact per (proposal, object) (they come from `boxes.first_box_contacts`, tested in
+    # test_fast_paths). Proposal 0 hits a vehicle at t = 0, at fault -> NC 0; proposal 1 a cone -> 0.5;
+    # proposal 2's first contact is not at fault (e.g. rear-ended) -> ignored for ever; proposal 3 meets a
+    # vehicle at t = 6 and a cone at t = 4, both at fault: the vehicle's 0 wins, the cone's step is the
+    # first; proposal 4 has no contact.
+    proposal, step = np.array([0, 1, 2, 3, 3]), np.array([0, 2, 1, 6, 4])
+    at_fault = np.array([True, True, False, True, True])
+    is_agent = np.array([True, False, True, True, False])
+    scores, steps = nc.no_at_fault_collisions(5, proposal, step, at_fault, is_agent)
+    assert scores.tolist() == [0.0, 0.5, 1.0, 0.0, 1.0]
+    assert steps.tolist() == [0.0, 2.0, np.inf, 4.0, np.inf]
 
 
 def test_ttc_violation_and_first_event_steps():
@@ -61,8 +64,9 @@ def test_ttc_violation_and_first_event_steps():
     angles = np.array([0.2, np.nan, np.nan, 2.0, 3.0])
     risky = np.array([False, False, True, True, True])
     assert ttc.is_violation(angles, risky).tolist() == [True, False, True, True, False]
-    scores, steps = ttc.time_to_collision_within_bound(first, np.array([[False, True]]))
-    assert scores.tolist() == [0.0] and steps.tolist() == [2.0]
+    step = first // 4
+    scores, steps = ttc.time_to_collision_within_bound(2, np.array([0, 0]), step[0], np.array([False, True]))
+    assert scores.tolist() == [0.0, 1.0] and steps.tolist() == [2.0, np.inf]
 
 
 def test_ego_area_flags():

@@ -1,6 +1,7 @@
 """score_plans / score_states / score_scenes: semantics, explanations, bad input, v2 terms, and the
 score-cases command."""
 
+import copy
 import json
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 
 from navsim_lite.cli import main
 from navsim_lite.errors import InputError
-from navsim_lite.geometry.boxes import centre_extents, convex_distance, ego_coords
+from navsim_lite.geometry.boxes import MAKE_ALL_ROWS, centre_extents, convex_distance, ego_coords
 from navsim_lite.metrics.nc import STOPPED_TRACK_SPEED
 from navsim_lite.scene.vehicle import PACIFICA
 from navsim_lite.scoring import ScoringScene, score_plans, score_scenes, score_states
@@ -264,6 +265,26 @@ def test_object_corners_computed_on_demand_score_as_all_computed_up_front(load_c
         assert a.clearance_object == b.clearance_object and repr(a.explanations) == repr(b.explanations)
     assert (np.array([r.no_at_fault_collisions for r in lazy]) < 1).any()
     assert (np.array([r.time_to_collision_within_bound for r in lazy]) < 1).any()
+
+
+def test_vocabulary_with_everything_made_first_scores_as_plans_scored_a_few_at_a_time(load_case):
+    """A search of many rows makes every object row and usable pair's corners first (`LazyObjects.read_by`,
+    `MAKE_ALL_ROWS`); each plan scores as it does among a few, where the store makes only what is read."""
+    _, scene, plan, reference = _setup(load_case, "i06_cross_traffic_collision")
+    scale = np.linspace(0.2, 1.8, MAKE_ALL_ROWS + 6)[:, None, None]
+    plans = plan[None] * np.concatenate([scale, np.ones_like(scale), np.ones_like(scale)], axis=2)
+    whole = copy.deepcopy(scene)
+    together = score_plans(whole, plans, 0.5, reference)
+    made = scene_pack(whole).objects
+    assert made.computed[made.usable].all() and (made.row >= 0).all()
+    pack = scene_pack(scene)
+    few = [score_plans(scene, plans[i : i + 7], 0.5, reference) for i in range(0, len(plans), 7)]
+    assert not pack.objects.computed[pack.usable].all()  # few rows: only the pairs read were made
+    for name in ("score", "no_at_fault_collisions", "time_to_collision_within_bound", "clearance_m"):
+        expected = np.concatenate([getattr(result, name) for result in few])
+        assert np.array_equal(getattr(together, name), expected, equal_nan=True), name
+    assert repr(together.explanations) == repr([e for result in few for e in result.explanations])
+    assert (together.no_at_fault_collisions < 1).any() and (together.no_at_fault_collisions == 1).any()
 
 
 def test_v2_epdms_terms(load_case):
