@@ -27,7 +27,10 @@ Realistic cases come from `navsim-lite eval` runs through `navsim-lite scenes ex
 
 Times are wall clock of one process on one core (numba and BLAS single-threaded); on a shared machine
 compare ratios measured in one run, not absolute figures across runs. Each timed call is prepared as the
-official timing prepares each case: a garbage collection, then the call's inputs made, then the call.
+official timing prepares each case: a garbage collection, then the call's inputs made, then the call. A
+folder's time, on both sides, is each case's best of ``--repeats`` summed (the machine's slow spells come
+and go within a folder's run, so a whole-folder sum catches some in every repeat); a batch or a proposal
+set is one call, its best of ``--repeats``.
 """
 
 from __future__ import annotations
@@ -107,8 +110,9 @@ class EntryScenes:
 
 
 def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dict[str, float]:
-    """Best total seconds over ``repeats`` for scoring each case alone, each prepared as the official timing
-    prepares its cases (a garbage collection, then the case's inputs made, then the timed call): "entry",
+    """Total seconds, each case's best of ``repeats`` summed, for scoring each case alone, each prepared as
+    the official timing prepares its cases (a garbage collection, then the case's inputs made, then the
+    timed call): "entry",
     first time with the scene's structures from its cache entry, loaded just before (as eval loads a
     token's entry); "scratch", first time with the structures built in the call (a fresh copy of the
     parsed scene made just before: the parse is not timed, the per-scene packing is); "warm", the same
@@ -116,20 +120,20 @@ def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dic
     from navsim_lite.scoring import score_plans
 
     parsed = [_inputs(case) for case in cases]
-    best = dict.fromkeys(("entry", "scratch", "warm", "load"), np.inf)
+    best = {kind: np.full(len(parsed), np.inf) for kind in ("entry", "scratch", "warm", "load")}
     for _ in range(repeats):
-        total = dict.fromkeys(best, 0.0)
         for i, (scene, plans, reference) in enumerate(parsed):
             gc.collect()
             loaded, load_s = entries.load_one(i)
-            total["load"] += load_s
-            total["entry"] += _timed(lambda s=loaded, p=plans, r=reference: score_plans(s, p, 0.5, r))
+            seconds = {"load": load_s}
+            seconds["entry"] = _timed(lambda s=loaded, p=plans, r=reference: score_plans(s, p, 0.5, r))
             gc.collect()
             fresh = copy.deepcopy(scene)
             for kind in ("scratch", "warm"):
-                total[kind] += _timed(lambda s=fresh, p=plans, r=reference: score_plans(s, p, 0.5, r))
-        best = {kind: min(best[kind], total[kind]) for kind in best}
-    return best
+                seconds[kind] = _timed(lambda s=fresh, p=plans, r=reference: score_plans(s, p, 0.5, r))
+            for kind, value in seconds.items():
+                best[kind][i] = min(best[kind][i], value)
+    return {kind: float(values.sum()) for kind, values in best.items()}
 
 
 def _batched_cold(cases: list[dict], repeats: int, entries: EntryScenes | None = None) -> float:
@@ -216,9 +220,9 @@ class Official:
             return json.loads(out.read_text())
 
     def cases_s(self, folder: Path, repeats: int) -> float:
-        """Total official pdm_score() seconds over the folder's cases (best repeat)."""
+        """Total official pdm_score() seconds over the folder's cases (each case's best repeat, summed)."""
         runs = self._run("cases", str(folder), "--repeats", str(repeats))["repeats"]
-        return min(sum(per_case[0] for per_case in run) for run in runs)
+        return float(np.array([[per_case[0] for per_case in run] for run in runs]).min(axis=0).sum())
 
     def proposals(self, case: dict, plans: np.ndarray) -> tuple[float, np.ndarray]:
         """Official seconds (plan conversion + simulation + scoring) and scores for the reference + plans."""
