@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -61,3 +62,13 @@ def seconds(step, interval_s: float) -> float | None:
 def explained_rows(mask: np.ndarray, explain: bool):
     """Rows to write explanations for, as Python ints (none when explanations are switched off)."""
     return np.flatnonzero(mask).tolist() if explain else ()
+
+
+@njit(cache=True)
+def minimum_by_row(num_rows: int, rows: np.ndarray, values: np.ndarray, initial: float) -> np.ndarray:
+    """``(num_rows,)`` the least of ``values (E,)`` per row ``rows (E,)``, ``initial`` where a row has none
+    (a loop: ``np.minimum.at`` costs several microseconds a call on the few events of a scene)."""
+    out = np.full(num_rows, initial)
+    for e in range(len(rows)):
+        out[rows[e]] = min(out[rows[e]], values[e])
+    return out

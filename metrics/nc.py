@@ -21,7 +21,7 @@ from numba import vectorize
 
 from navsim_lite.geometry.boxes import FRONT_LEFT, FRONT_RIGHT, polygon_centroid, segment_overlaps_convex
 from navsim_lite.geometry.se2 import relative_angle
-from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, minimum_by_row, seconds
 
 if TYPE_CHECKING:
     from navsim_lite.scoring.rows import ProposalRows
@@ -91,12 +91,11 @@ def no_at_fault_collisions(
     """NC ``(P,)`` and the step of the first at-fault collision ``(P,)`` (inf if none), from the first
     contacts ``(E,)`` of each (proposal, object): its ``proposal`` and ``step``, whether it is ``at_fault``
     and whether the object ``is_agent`` (vehicle/pedestrian/bicycle/ego: 0) or a static object (0.5)."""
-    proposal, step = proposal[at_fault], step[at_fault]
-    scores = np.ones(num_proposals)
-    np.minimum.at(scores, proposal, np.where(is_agent[at_fault], 0.0, STATIC_OBJECT_SCORE))
-    steps = np.full(num_proposals, np.inf)
-    np.minimum.at(steps, proposal, step)
-    return scores, steps
+    proposal, step = proposal[at_fault], step[at_fault].astype(np.float64)
+    penalty = np.where(is_agent[at_fault], 0.0, STATIC_OBJECT_SCORE)
+    return minimum_by_row(num_proposals, proposal, penalty, 1.0), minimum_by_row(
+        num_proposals, proposal, step, np.inf
+    )
 
 
 def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:

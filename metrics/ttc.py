@@ -19,7 +19,7 @@ from numba import vectorize
 
 from navsim_lite.errors import InputError
 from navsim_lite.geometry.se2 import relative_angle
-from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, seconds
+from navsim_lite.metrics.base import Explanation, MetricOutput, explained_rows, minimum_by_row, seconds
 
 if TYPE_CHECKING:
     from navsim_lite.scoring.rows import ProposalRows
@@ -34,7 +34,13 @@ BEHIND_ANGLE = np.deg2rad(150)
 
 def projection_velocity(poses: np.ndarray, speeds: np.ndarray) -> np.ndarray:
     """``(P, T, 2)`` straight-ahead velocity (cos, sin of the heading of ``poses (P, T, >=3)`` times speed)."""
-    return np.stack([np.cos(poses[..., 2]) * speeds, np.sin(poses[..., 2]) * speeds], axis=-1)
+    velocity = np.empty((*speeds.shape, 2))
+    np.multiply(np.cos(poses[..., 2]), speeds, out=velocity[..., 0])
+    np.multiply(np.sin(poses[..., 2]), speeds, out=velocity[..., 1])
+    return velocity
+
+
+_PROJECTION_FRAMES = np.array(PROJECTION_STEPS)  # the frames (0.1 s) each projection reads ahead
 
 
 def projection_offsets(interval_s: float = 0.1) -> np.ndarray:
@@ -55,19 +61,16 @@ def time_to_collision_within_bound(
 ) -> tuple[np.ndarray, np.ndarray]:
     """TTC ``(P,)`` and the ego step of the first violation ``(P,)`` (inf if none), from the first events
     ``(E,)`` of each (proposal, object): its ``proposal``, ego ``step`` and whether it ``violates``."""
-    proposal, step = proposal[violates], step[violates]
-    scores = np.ones(num_proposals)
-    scores[proposal] = 0.0
-    steps = np.full(num_proposals, np.inf)
-    np.minimum.at(steps, proposal, step)
-    return scores, steps
+    proposal, step = proposal[violates], step[violates].astype(np.float64)
+    steps = minimum_by_row(num_proposals, proposal, step, np.inf)
+    return np.where(np.isfinite(steps), 0.0, 1.0), steps
 
 
 def evaluate(rows: ProposalRows, terms: Mapping[str, MetricOutput]) -> MetricOutput:
     """TTC ``(R,)``; details: the time of the first violation ``(R,)`` (inf where none)."""
     states, pack, row_scene = rows.states, rows.pack, rows.row_scene
     last_step = rows.num_steps - 1 if rows.version == "v1" else min(rows.num_steps - 1, V2_LAST_STEP)
-    offsets = np.array(PROJECTION_STEPS)
+    offsets = _PROJECTION_FRAMES
     if pack.num_frames < last_step + 1 + offsets[-1]:
         raise InputError(f"{pack.num_frames} observation frames, TTC needs {last_step + 1 + offsets[-1]}")
     speeds = rows.speeds[:, : last_step + 1]

@@ -81,7 +81,7 @@ class ScenePack:
         ``(O,)``, which `first_box_contacts` fills where a row needs them (most objects of a crop are far
         from every row), kept per (ego radius, steps, frame offsets): NC and TTC of a scene scored again
         reuse them."""
-        key = (ego_radius, num_steps, tuple(frame_offsets.tolist()))
+        key = (ego_radius, num_steps, frame_offsets.tobytes())
         cached = self._contact_extents.get(key)
         if cached is None:
             num_chunks = (num_steps + CONTACT_CHUNK - 1) // CONTACT_CHUNK
