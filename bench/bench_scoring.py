@@ -28,9 +28,12 @@ Realistic cases come from `navsim-lite eval` runs through `navsim-lite scenes ex
 Times are wall clock of one process on one core (numba and BLAS single-threaded); on a shared machine
 compare ratios measured in one run, not absolute figures across runs. Each timed call is prepared as the
 official timing prepares each case: a garbage collection, then the call's inputs made, then the call. A
-folder's time, on both sides, is each case's best of ``--repeats`` summed (the machine's slow spells come
-and go within a folder's run, so a whole-folder sum catches some in every repeat); a batch or a proposal
-set is one call, its best of ``--repeats``.
+folder's time, on both sides, is each case's best of ``--repeats`` summed, and each repeat times every
+folder on both sides, one after the other, then the batches: the machine's slow spells last from
+seconds to minutes, so timing all official repeats and then all of ours (as this script did before)
+let one side meet a spell that the other missed (the official time per synthetic scene, per-case best of
+7, was 26 ms in one run and 40 ms in the next). A batch or a proposal set is one call, its best of
+``--repeats``.
 """
 
 from __future__ import annotations
@@ -109,49 +112,40 @@ class EntryScenes:
         return scene, time.process_time() - start
 
 
-def _one_at_a_time(cases: list[dict], repeats: int, entries: EntryScenes) -> dict[str, float]:
-    """Total seconds, each case's best of ``repeats`` summed, for scoring each case alone, each prepared as
-    the official timing prepares its cases (a garbage collection, then the case's inputs made, then the
-    timed call): "entry",
-    first time with the scene's structures from its cache entry, loaded just before (as eval loads a
-    token's entry); "scratch", first time with the structures built in the call (a fresh copy of the
-    parsed scene made just before: the parse is not timed, the per-scene packing is); "warm", the same
-    scene again right after; and "load", loading the entries (CPU seconds)."""
+ONE_AT_A_TIME = ("entry", "scratch", "warm", "load")
+
+
+def _one_at_a_time(parsed: list, entries: EntryScenes) -> dict[str, np.ndarray]:
+    """Seconds per case ``(N,)`` for scoring each case alone, each prepared as the official timing prepares
+    its cases (a garbage collection, then the case's inputs made, then the timed call): "entry", first time
+    with the scene's structures from its cache entry, loaded just before (as eval loads a token's entry);
+    "scratch", first time with the structures built in the call (a fresh copy of the parsed scene made
+    just before: the parse is not timed, the per-scene packing is); "warm", the same scene again right
+    after; and "load", loading the entries (CPU seconds)."""
     from navsim_lite.scoring import score_plans
 
-    parsed = [_inputs(case) for case in cases]
-    best = {kind: np.full(len(parsed), np.inf) for kind in ("entry", "scratch", "warm", "load")}
-    for _ in range(repeats):
-        for i, (scene, plans, reference) in enumerate(parsed):
-            gc.collect()
-            loaded, load_s = entries.load_one(i)
-            seconds = {"load": load_s}
-            seconds["entry"] = _timed(lambda s=loaded, p=plans, r=reference: score_plans(s, p, 0.5, r))
-            gc.collect()
-            fresh = copy.deepcopy(scene)
-            for kind in ("scratch", "warm"):
-                seconds[kind] = _timed(lambda s=fresh, p=plans, r=reference: score_plans(s, p, 0.5, r))
-            for kind, value in seconds.items():
-                best[kind][i] = min(best[kind][i], value)
-    return {kind: float(values.sum()) for kind, values in best.items()}
+    seconds = {kind: np.empty(len(parsed)) for kind in ONE_AT_A_TIME}
+    for i, (scene, plans, reference) in enumerate(parsed):
+        gc.collect()
+        loaded, seconds["load"][i] = entries.load_one(i)
+        seconds["entry"][i] = _timed(lambda s=loaded, p=plans, r=reference: score_plans(s, p, 0.5, r))
+        gc.collect()
+        fresh = copy.deepcopy(scene)
+        for kind in ("scratch", "warm"):
+            seconds[kind][i] = _timed(lambda s=fresh, p=plans, r=reference: score_plans(s, p, 0.5, r))
+    return seconds
 
 
-def _batched_cold(cases: list[dict], repeats: int, entries: EntryScenes | None = None) -> float:
-    """Best seconds for scoring all cases in one `score_scenes` call, first time: with the structures from
-    the cache entries where ``entries`` are given, else built in the call."""
+def _batched_cold(parsed: list, entries: EntryScenes | None = None) -> float:
+    """Seconds for scoring all cases in one `score_scenes` call, first time: with the structures from the
+    cache entries where ``entries`` are given, else built in the call."""
     from navsim_lite.scoring import score_scenes
 
-    parsed = [_inputs(case) for case in cases]
-    best = np.inf
-    for _ in range(repeats):
-        gc.collect()
-        scenes, plans, references = zip(*copy.deepcopy(parsed), strict=True)
-        if entries is not None:
-            scenes = entries.load()[0]
-        best = min(
-            best, _timed(lambda s=scenes, p=plans, r=references: score_scenes(list(s), list(p), list(r)))
-        )
-    return best
+    gc.collect()
+    scenes, plans, references = zip(*copy.deepcopy(parsed), strict=True)
+    if entries is not None:
+        scenes = entries.load()[0]
+    return _timed(lambda s=scenes, p=plans, r=references: score_scenes(list(s), list(p), list(r)))
 
 
 def vocabulary(count: int) -> np.ndarray:
@@ -187,9 +181,9 @@ def _proposals(case: dict, plans: np.ndarray, repeats: int):
 def _warm_up(cases: list[dict], folder: Path) -> None:
     """Run every timed path once, untimed, on every case (compiled kernels load on their first call, some
     only for explanations that few cases need; that is not a per-scene cost)."""
-    entries = EntryScenes([_inputs(case) for case in cases], folder)
-    _one_at_a_time(cases, 1, entries)
-    _batched_cold(cases[:2], 1)
+    parsed = [_inputs(case) for case in cases]
+    _one_at_a_time(parsed, EntryScenes(parsed, folder))
+    _batched_cold(parsed[:2])
     _proposals(cases[0], vocabulary(127), 1)  # enough points for the raster path
 
 
@@ -219,10 +213,10 @@ class Official:
             )  # fmt: skip
             return json.loads(out.read_text())
 
-    def cases_s(self, folder: Path, repeats: int) -> float:
-        """Total official pdm_score() seconds over the folder's cases (each case's best repeat, summed)."""
-        runs = self._run("cases", str(folder), "--repeats", str(repeats))["repeats"]
-        return float(np.array([[per_case[0] for per_case in run] for run in runs]).min(axis=0).sum())
+    def case_seconds(self, folder: Path) -> np.ndarray:
+        """Official pdm_score() seconds of each of the folder's cases ``(N,)``, one run."""
+        (run,) = self._run("cases", str(folder), "--repeats", "1")["repeats"]
+        return np.array([per_case[0] for per_case in run])
 
     def proposals(self, case: dict, plans: np.ndarray) -> tuple[float, np.ndarray]:
         """Official seconds (plan conversion + simulation + scoring) and scores for the reference + plans."""
@@ -268,45 +262,65 @@ def main() -> int:
     )
     scratch = Path(tempfile.mkdtemp(prefix="bench-scoring-"))
     _warm_up([case for folder in folders for case in _load_cases(folder)], scratch / "warm-up")
+    kinds = {folder: "parity" if folder == PARITY_CASES.resolve() else "realistic" for folder in folders}
+    cases = {folder: _load_cases(folder) for folder in folders}
+    parsed = {folder: [_inputs(case) for case in cases[folder]] for folder in folders}
+    entries = {folder: EntryScenes(parsed[folder], scratch / folder.name) for folder in folders}
+    realistic = [case for folder in folders if kinds[folder] == "realistic" for case in cases[folder]]
+    realistic_parsed = [one for folder in folders if kinds[folder] == "realistic" for one in parsed[folder]]
+    batch_entries = EntryScenes(realistic_parsed, scratch / "batched") if realistic else None
+    # Each repeat times every folder on both sides, one after the other, then the batches, so that both
+    # sides and every row meet the machine's slow spells alike; each case keeps its best repeat.
+    official_s = {folder: np.full(len(cases[folder]), np.inf) for folder in folders}
+    ours = {
+        folder: {kind: np.full(len(cases[folder]), np.inf) for kind in ONE_AT_A_TIME} for folder in folders
+    }
+    batched = {"entries": np.inf, "built": np.inf}
+    for repeat in range(args.repeats):
+        for folder in folders:
+            if official:
+                official_s[folder] = np.minimum(official_s[folder], official.case_seconds(folder))
+            for kind, seconds in _one_at_a_time(parsed[folder], entries[folder]).items():
+                ours[folder][kind] = np.minimum(ours[folder][kind], seconds)
+        if realistic:
+            batched["entries"] = min(batched["entries"], _batched_cold(realistic_parsed, batch_entries))
+            batched["built"] = min(batched["built"], _batched_cold(realistic_parsed))
+        print(f"repeat {repeat + 1} of {args.repeats} done", file=sys.stderr, flush=True)
     print("| work | official | navsim-lite | ratio |\n|---|---|---|---|")
-    realistic: list[dict] = []
-    realistic_official = 0.0
-    loads: list[str] = []
+    recorded = official is None
     for folder in folders:
-        cases = _load_cases(folder)
-        kind = "parity" if folder == PARITY_CASES.resolve() else "realistic"
-        if kind == "realistic":
-            realistic += cases
-        official_s = official.cases_s(folder, args.repeats) if official else RECORDED_S[kind] * len(cases)
-        entries = EntryScenes([_inputs(case) for case in cases], scratch / folder.name)
-        ours = {k: v / len(cases) for k, v in _one_at_a_time(cases, args.repeats, entries).items()}
-        name = f"{folder.name}: {len(cases)} {kind} scenes, per scene"
-        recorded = official is None
+        count = len(cases[folder])
+        official_case = RECORDED_S[kinds[folder]] if recorded else float(official_s[folder].sum()) / count
+        mine = {kind: float(seconds.sum()) / count for kind, seconds in ours[folder].items()}
+        name = f"{folder.name}: {count} {kinds[folder]} scenes, per scene"
         _row(
             f"{name}, first time scored, structures from its cache entry (eval)",
-            official_s / len(cases),
-            ours["entry"],
+            official_case,
+            mine["entry"],
             recorded,
         )
         _row(
             f"{name}, first time scored, structures built in the call",
-            official_s / len(cases),
-            ours["scratch"],
+            official_case,
+            mine["scratch"],
             recorded,
         )
-        _row(f"{name}, scored before", official_s / len(cases), ours["warm"], recorded)  # fmt: skip
-        loads.append(f"{folder.name} {_fmt(ours['load'])}")
-        if kind == "realistic":
-            realistic_official += official_s
+        _row(f"{name}, scored before", official_case, mine["warm"], recorded)
     if realistic:
-        entries = EntryScenes([_inputs(case) for case in realistic], scratch / "batched")
-        for label, batch_entries in (
-            ("structures from the cache entries", entries),
-            ("structures built in the call", None),
+        realistic_official = (
+            RECORDED_S["realistic"] * len(realistic)
+            if recorded
+            else sum(float(official_s[folder].sum()) for folder in folders if kinds[folder] == "realistic")
+        )
+        for label, key in (
+            ("structures from the cache entries", "entries"),
+            ("structures built in the call", "built"),
         ):
-            batched = _batched_cold(realistic, args.repeats, batch_entries)
             _row(f"{len(realistic)} realistic scenes batched, first time, {label}, per scene",
-                 realistic_official / len(realistic), batched / len(realistic), official is None)  # fmt: skip
+                 realistic_official / len(realistic), batched[key] / len(realistic), recorded)  # fmt: skip
+    loads = [
+        f"{folder.name} {_fmt(float(ours[folder]['load'].sum()) / len(cases[folder]))}" for folder in folders
+    ]
     print(f"\nLoading a cache entry (CPU, per scene; in no row above): {', '.join(loads)}.")
     if args.proposals and realistic:
         case = max(realistic, key=lambda c: len({o["token"] for frame in c["observations"] for o in frame}))
