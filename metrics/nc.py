@@ -6,8 +6,8 @@ list for the rest of the horizon, while an at-fault contact keeps it. So an obje
 for all proposals and objects at once.
 
 Shapes: contacts ``(R, T, N)`` (R proposals, T steps, N objects of the row's scene); per object ``(R, N)``;
-first contacts ``(E,)``, one per (proposal, object) that has one (a few per proposal: a vocabulary of
-thousands of proposals in a crowded scene has a few thousand, of 1.5 million pairs).
+first contacts ``(E,)``, one per (proposal, object) that has one (8,192 proposals in a nuScenes scene of
+181 objects: 27,000 of 1.5 million pairs).
 """
 
 from __future__ import annotations
