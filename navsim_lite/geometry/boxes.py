@@ -234,12 +234,8 @@ class LazyObjects:
 
     def make_all(self) -> None:
         """Make every object's row and the corners of every usable pair not made yet."""
-        missing = np.flatnonzero(self.row < 0)
-        if len(missing):
-            self._make_rows(missing)
-        pairs = np.flatnonzero(self.usable.ravel() & (self.slot.ravel() < 0))
-        if len(pairs):
-            self._compute_flat(pairs)
+        self.rows_of(np.arange(len(self.row)))
+        self.compute(*np.nonzero(self.usable))
 
     def compute(self, objects: np.ndarray, frames: np.ndarray) -> None:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
