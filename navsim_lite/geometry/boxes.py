@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.extending import intrinsic
 
 FRONT_LEFT, REAR_LEFT, REAR_RIGHT, FRONT_RIGHT, CENTER = range(5)
 CORNER_NAMES = ("front_left", "rear_left", "rear_right", "front_right")
@@ -67,19 +68,54 @@ def _corners_into(out, centre_x, centre_y, cos, sin, cos_lat, sin_lat, half_leng
         out[FRONT_RIGHT, axis] = centre - difference
 
 
+@intrinsic
+def _float64_pointer(typingctx, address):
+    """The float64 pointer at integer ``address`` (an array's data, `_address`)."""
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return types.CPointer(types.float64)(types.int64), codegen
+
+
 @njit(cache=True)
-def _pick_pairs(frame_boxes, pairs, base: int, first: int, picked, angles) -> None:
-    """The boxes of ``pairs`` (flat indices ``o * F + f``, objects of one scene numbered from ``base``) of
-    its boxes ``(F, N, >=5)`` into ``picked[first + i]`` (x, y, heading, length, width) and their angles
-    into ``angles (2, M)``: the heading (row 0) and the lateral angle, heading + pi / 2 (row 1), as
+def _address(array) -> int:
+    """The address of ``array``'s data (compiled: numpy's ``.ctypes.data`` costs 3 us, this 0.5)."""
+    return array.ctypes.data
+
+
+@njit(cache=True, inline="always")
+def _scene_boxes(boxes, s: int):
+    """Scene ``s``'s boxes ``(F, N_s, C)`` of ``boxes``, `LazyObjects.boxes`: a view of that scene's own
+    (C-contiguous float64) array, which the store keeps alive."""
+    addresses, shapes = boxes
+    return carray(_float64_pointer(addresses[s]), (shapes[s, 0], shapes[s, 1], shapes[s, 2]))
+
+
+@njit(cache=True, inline="always")
+def _scene_of(object_start, o: int) -> int:
+    """The scene of store object ``o`` (scene s holds ``object_start[s]:object_start[s + 1]``)."""
+    return np.searchsorted(object_start, o, side="right") - 1
+
+
+@njit(cache=True)
+def _pick_pairs(boxes, object_start, pairs, picked, angles) -> None:
+    """The boxes of ``pairs`` (flat indices ``o * F + f`` of store objects, in ascending order), each from
+    its scene's boxes (`_scene_boxes`), into ``picked (M, 5)`` (x, y, heading, length, width) and their
+    angles into ``angles (2, M)``: the heading (row 0) and the lateral angle, heading + pi / 2 (row 1), as
     `box_corners` takes them."""
-    num_frames = frame_boxes.shape[0]
+    num_frames = boxes[1][0, 0]
+    s = -1
+    frame_boxes = _scene_boxes(boxes, 0)
     for i in range(len(pairs)):
         o, f = divmod(pairs[i], num_frames)
+        if s < 0 or o >= object_start[s + 1]:  # the pairs are in object order: a scene's come together
+            s = _scene_of(object_start, o)
+            frame_boxes = _scene_boxes(boxes, s)
         for k in range(5):
-            picked[first + i, k] = frame_boxes[f, o - base, k]
-        angles[0, first + i] = picked[first + i, 2]
-        angles[1, first + i] = picked[first + i, 2] + _HALF_PI
+            picked[i, k] = frame_boxes[f, o - object_start[s], k]
+        angles[0, i] = picked[i, 2]
+        angles[1, i] = picked[i, 2] + _HALF_PI
 
 
 @njit(cache=True)
@@ -96,7 +132,7 @@ def _store_corners(picked, cos, sin, corners, first, slot, pairs):
 
 
 MAKE_ALL_ROWS = 64  # fewer rows search again in microseconds: there the lazy store makes only what they read
-NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair / `LazyObjects.row` of an object not made yet
+NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair not computed / requested by a search
 # The searches' helpers that run per object or per pair are inlined where they are called (`inline="always"`):
 # a compiled call that hands over arrays passes their structs and counts their references, which was 10-25 %
 # of a search's time.
@@ -115,20 +151,15 @@ def _request(slot, requests, o: int, f: int) -> None:
 @njit(cache=True, inline="always")
 def _object_row(objects, rows, o: int) -> int:
     """The row of object o's centres and radii in the store ``objects`` (`LazyObjects.arrays`), whose
-    ``rows`` the search holds: made here where the store holds the boxes of its only scene, else listed
-    once in its object requests (count at index 0, then the objects) and marked `REQUESTED`: -1, to be made
-    before the search runs again. Only a miss unpacks the store: taking its arrays out of the tuple costs
-    reference counting at every call, which was a fifth of a search over thousands of rows."""
+    ``rows`` the search holds, made here from its scene's boxes where it is not yet. Only a miss unpacks
+    the store: taking its arrays out of the tuple costs reference counting at every call, which was a
+    fifth of a search over thousands of rows."""
     if rows[o] >= 0:
         return rows[o]
-    row, made, centres, radius, usable, requests, boxes = objects[3:]
-    if boxes.shape[1] == 0:  # several scenes: their boxes are apart, `LazyObjects.read_by` makes it
-        if row[o] == NOT_COMPUTED:
-            row[o] = REQUESTED
-            requests[0] += 1
-            requests[requests[0]] = o
-        return -1
-    return _make_row(boxes, usable[o], o, o, row, made, centres, radius)
+    row, made, centres, radius, usable, boxes, object_start = objects[3:]
+    s = _scene_of(object_start, o)
+    frame_boxes = _scene_boxes(boxes, s)
+    return _make_row(frame_boxes, usable[o], o - object_start[s], o, row, made, centres, radius)
 
 
 @njit(cache=True)
@@ -162,11 +193,12 @@ def _make_row(frame_boxes, usable, n: int, o: int, row, made, centres, radius) -
 
 
 @njit(cache=True)
-def _make_rows(frame_boxes, usable, objects, base: int, row, made, centres, radius) -> None:
-    """`_make_row` of each of a scene's ``objects`` (their places in it, ``usable (O, F)`` of all the
-    store's objects), its objects numbered from ``base`` in the store."""
-    for n in objects:
-        _make_row(frame_boxes, usable[base + n], n, base + n, row, made, centres, radius)
+def _make_rows(objects, store) -> None:
+    """`_object_row` of each of ``objects`` (store objects) of the store ``store`` (`LazyObjects.arrays`),
+    in the order given."""
+    rows = store[3]
+    for o in objects:
+        _object_row(store, rows, o)
 
 
 class LazyObjects:
@@ -181,8 +213,10 @@ class LazyObjects:
     object-major rows of ``centres (O, F, 2)`` and ``radius (O, F)``, made in the order reached (``made
     (1,)`` of them, compact, so the pages written are few) at ``row (O,)`` (< 0 where not made). A batch
     of 60 scenes has ~5,000 objects: all their rows made up front was a fifth of its scoring time and most
-    of a first scoring's object cost. A search makes a row itself where the store holds one scene (its
-    boxes at hand), and requests it where the store holds several.
+    of a first scoring's object cost. A search makes a row itself, from its scene's boxes (``boxes``: each
+    scene's array by address and shape, so that one compiled call reads any scene's without joining them;
+    before, a batch's searches listed the rows they missed, and Python made them scene by scene between
+    two runs of the search).
 
     Per pair: its corners, bit for bit what `corners_of_boxes` gives for all of them (numpy's trig rounds
     element by element, whatever the array around it; the arithmetic is per box). ``corners (M, 4, 2)``
@@ -192,9 +226,17 @@ class LazyObjects:
     copied)."""
 
     def __init__(self, scene_boxes: list[np.ndarray], usable: np.ndarray, capacity: int = 256):
-        self.scene_boxes, self.usable = scene_boxes, usable
-        self.object_start = np.concatenate([[0], np.cumsum([boxes.shape[1] for boxes in scene_boxes])])
+        # the arrays the compiled searches read by address (`_scene_boxes`): held here, so they stay alive
+        self.scene_boxes = [np.ascontiguousarray(boxes, dtype=np.float64) for boxes in scene_boxes]
+        self.usable = usable
         num_objects, num_frames = usable.shape
+        shapes = np.array([boxes.shape for boxes in self.scene_boxes], dtype=np.int64).reshape(-1, 3)
+        if len(shapes) == 0 or (shapes[:, 0] != num_frames).any() or (shapes[:, 2] < 5).any():
+            raise ValueError(f"LazyObjects: boxes {shapes.tolist()} are not (F={num_frames}, N, >=5) each")
+        self.boxes = (np.array([_address(boxes) for boxes in self.scene_boxes], dtype=np.int64), shapes)
+        self.object_start = np.concatenate([[0], np.cumsum(shapes[:, 1])])
+        if self.object_start[-1] != num_objects:
+            raise ValueError(f"LazyObjects: {self.object_start[-1]} objects in the boxes, {num_objects} usable")
         self.row = np.full(num_objects, NOT_COMPUTED, dtype=np.int32)
         self.made = np.zeros(1, dtype=np.int64)
         # room for every object's rows: only the rows made are ever written, so only their pages are touched
@@ -203,12 +245,9 @@ class LazyObjects:
         self.slot = np.full((num_objects, num_frames), NOT_COMPUTED, dtype=np.int32)
         self.corners = np.empty((capacity, 4, 2))
         self.num_computed = 0
-        # the searches' lists of pairs and of objects they reached without them (count first, at most one
-        # request each): only the pages written are ever touched
+        # the searches' list of pairs they reached without corners (count first, at most one request
+        # each): only the pages written are ever touched
         self._requests = np.empty(self.slot.size + 1, dtype=np.int64)
-        self._object_requests = np.empty(num_objects + 1, dtype=np.int64)
-        # the boxes a search makes rows from: those of the only scene, else none (it requests them)
-        self._source = scene_boxes[0] if len(scene_boxes) == 1 else np.empty((num_frames, 0, 6))
 
     @property
     def computed(self) -> np.ndarray:
@@ -220,17 +259,8 @@ class LazyObjects:
         objects = np.asarray(objects)
         todo = self.row[objects] < 0
         if todo.any():
-            self._make_rows(np.unique(objects[todo]))
+            _make_rows(np.unique(objects[todo]), self.arrays())
         return self.row[objects]
-
-    def _make_rows(self, objects: np.ndarray) -> None:
-        """Make the rows of ``objects`` (distinct objects without rows, in ascending order), each scene's
-        from its own boxes."""
-        bounds = np.searchsorted(objects, self.object_start)
-        for s in np.flatnonzero(np.diff(bounds)):
-            base = self.object_start[s]
-            _make_rows(self.scene_boxes[s], self.usable, objects[bounds[s] : bounds[s + 1]] - base, base,
-                       self.row, self.made, self.centres, self.radius)  # fmt: skip
 
     def make_all(self) -> None:
         """Make every object's row and the corners of every usable pair not made yet."""
@@ -247,16 +277,10 @@ class LazyObjects:
 
     def _compute_flat(self, pairs: np.ndarray) -> None:
         """Compute the corners of ``pairs`` (distinct flat indices ``o * F + f`` of pairs not computed, in
-        ascending order): each scene's boxes picked from its own array, numpy's trig on their headings, then
-        `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
+        ascending order): their boxes picked from their scenes' arrays, numpy's trig on their headings,
+        then `box_corners`' arithmetic box by box (a few calls, as a search needs a few hundred pairs)."""
         picked, angles = np.empty((len(pairs), 5)), np.empty((2, len(pairs)))
-        if len(self.scene_boxes) == 1:
-            _pick_pairs(self.scene_boxes[0], pairs, 0, 0, picked, angles)
-        else:
-            bounds = np.searchsorted(pairs, self.object_start * self.slot.shape[1])  # each scene's pairs
-            for s in np.flatnonzero(np.diff(bounds)):
-                _pick_pairs(self.scene_boxes[s], pairs[bounds[s] : bounds[s + 1]], self.object_start[s],
-                            bounds[s], picked, angles)  # fmt: skip
+        _pick_pairs(self.boxes, self.object_start, pairs, picked, angles)
         first, end = self.num_computed, self.num_computed + len(pairs)
         if end > len(self.corners):
             grown = np.empty((max(end, 2 * len(self.corners)), 4, 2))
@@ -276,17 +300,17 @@ class LazyObjects:
 
     def arrays(self) -> tuple:
         """What a search takes of the store, as one tuple: ``(corners, slot, requests, row, made, centres,
-        radius, usable, object_requests, boxes)``, the last the boxes it makes rows from (`_object_row`)."""
+        radius, usable, boxes, object_start)``, the last two what it makes rows from (`_object_row`)."""
         return (self.corners, self.slot, self._requests, self.row, self.made, self.centres, self.radius,
-                self.usable, self._object_requests, self._source)  # fmt: skip
+                self.usable, self.boxes, self.object_start)  # fmt: skip
 
     def read_by(self, kernel, num_rows: int = 1):
         """``kernel(arrays)`` of the store's `arrays`: a search that reads an object's rows through
-        `_object_row` and the corners of a pair only where its ``slot`` is >= 0, listing each pair it
-        reached without them in ``requests`` (`_request`) (`first_box_contacts`, `nearest_boxes`, which
-        search again only what they left unknown): run until it requests none, making what it requested in
-        between (twice at most where it requests all it could read after a miss, as those do; three times
-        for a store of several scenes, whose rows are requested too).
+        `_object_row` (which makes them) and the corners of a pair only where its ``slot`` is >= 0, listing
+        each pair it reached without them in ``requests`` (`_request`) (`first_box_contacts`,
+        `nearest_boxes`, which search again only what they left unknown): run until it requests none,
+        computing what it requested in between (twice at most where it requests all it could read after a
+        miss, as those do).
 
         A search of ``num_rows`` ego rows, at least `MAKE_ALL_ROWS` and as many as the store's objects (a
         vocabulary of plans in one scene), reaches nearly every object, and each miss costs a second search
@@ -295,21 +319,17 @@ class LazyObjects:
         millisecond, against tens for the second searches)."""
         if num_rows >= max(len(self.row), MAKE_ALL_ROWS):
             self.make_all()
-        requests, object_requests = self._requests, self._object_requests
+        requests = self._requests
         while True:
-            requests[0] = object_requests[0] = 0
+            requests[0] = 0
             try:
                 result = kernel(self.arrays())
-                if requests[0] == 0 and object_requests[0] == 0:
+                if requests[0] == 0:
                     return result
-                if object_requests[0]:
-                    self._make_rows(np.sort(object_requests[1 : object_requests[0] + 1]))
-                if requests[0]:
-                    self._compute_flat(np.sort(requests[1 : requests[0] + 1]))
+                self._compute_flat(np.sort(requests[1 : requests[0] + 1]))
             except BaseException:  # a request left marked would never be made again
-                pairs, objects = requests[1 : requests[0] + 1], object_requests[1 : object_requests[0] + 1]
+                pairs = requests[1 : requests[0] + 1]
                 self.slot.flat[pairs[self.slot.flat[pairs] == REQUESTED]] = NOT_COMPUTED
-                self.row[objects[self.row[objects] == REQUESTED]] = NOT_COMPUTED
                 raise
 
 
@@ -464,9 +484,9 @@ def first_box_contacts(
     (`_object_row`), pair (o, f)'s corners at ``corners[slot[o, f]]``, read only where ``slot (O, F)`` is
     >= 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, D, 4)``: their `contact_extents`
     for these T steps, frame offsets and ego radius where ``extent_known (O,)``, the others computed here
-    where a row needs them (and marked). An object whose row is requested, or a pair without corners
-    (requested, `_request`, with every pair it could read after it for that object), leaves the result -2
-    (unknown; `LazyObjects` makes those and runs the search again for them). A pair is a contact when the
+    where a row needs them (and marked). A pair without corners (requested, `_request`, with every pair it
+    could read after it for that object) leaves the result -2 (unknown; `LazyObjects` computes those and
+    runs the search again for them). A pair is a contact when the
     bounding circles meet (1e-6 m margin) and the rectangles share a point (`rectangles_overlap`); the
     moved box is ``corner + velocity * offset``, rounded as the vectorised form rounds it. An object whose
     centres' box over all frames, grown as the extents are, is apart from the box of all the row's moved
@@ -515,8 +535,6 @@ def first_box_contacts(
                 out[r, n] = -1
                 continue
             b = _object_row(objects, rows, o)
-            if b < 0:  # searched again once its row is made
-                continue
             if not extent_known[o]:
                 object_contact_extent(centres[b], radius[b], usable[o], ego_radius, num_steps, frame_offsets,
                                       extent[o])  # fmt: skip
@@ -848,9 +866,8 @@ def nearest_boxes(
     + 1]``). Into ``distance``, ``step`` and ``nearest`` ``(R,)``, for the rows whose step is -2 (the others
     are kept), returned: the distance (inf where there is no object), its step and object (the index in the
     scene; -1 there); of equal distances, the earliest step and then the lowest object. A row that reaches
-    an object whose row is requested (`_object_row`) goes on to request every other it could visit, one
-    that reaches a pair whose corners are not computed requests it (`_request`) and every pair it could
-    read after it; either keeps step -2 (unknown; see `LazyObjects`).
+    a pair whose corners are not computed requests it (`_request`) and every pair it could read after it,
+    and keeps step -2 (unknown; see `LazyObjects`).
 
     Per row, the pair with the closest centres is measured first (found object by object, nearest centre
     box first, skipping each object whose box is farther than the closest centres so far); every other
@@ -882,21 +899,15 @@ def nearest_boxes(
             if closest_by_object[n] < start_bound:
                 start, start_bound = n, closest_by_object[n]
         closest, first_t, first_n = np.inf, -1, -1
-        unmade = False  # an object's row was requested: every other it could visit is requested too
         for k in range(-1, num_objects if start >= 0 else -1):  # the nearest box first, then in order
             n = start if k < 0 else k
             if (k >= 0 and n == start) or closest_by_object[n] > closest:
                 continue
             b = _object_row(objects, rows, base + n)
-            if b < 0:
-                unmade = True
-                continue
             squared, t = _closest_centres(ego_centres[r], centres[b], usable[base + n], num_steps)
             closest_by_object[n] = squared
             if squared < closest or (squared == closest and (t, n) < (first_t, first_n)):
                 closest, first_t, first_n = squared, t, n
-        if unmade:
-            continue
         if first_t < 0:
             distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
@@ -912,9 +923,6 @@ def nearest_boxes(
             if closest_by_object[n] > reach * reach:  # so is every step's below
                 continue
             b = _object_row(objects, rows, base + n)
-            if b < 0:
-                unknown = True
-                continue
             for t in range(num_steps):
                 if not usable[base + n, t] or (t == first_t and n == first_n):
                     continue

@@ -17,6 +17,7 @@ def every_made(corners: np.ndarray, centres: np.ndarray, radius: np.ndarray, usa
         centres,
         radius,
         usable,
-        np.zeros(count + 1, dtype=np.int64),
-        np.empty((frames, 0, 6)),
+        # no boxes to make rows from (every row is made, so none is read): one empty scene's address
+        (np.zeros(1, dtype=np.int64), np.array([[frames, 0, 6]])),
+        np.array([0, count]),
     )

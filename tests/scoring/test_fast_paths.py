@@ -276,7 +276,7 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
 
     full = every_made(flat_corners, flat_centres, flat_radius, flat_usable)
     found = searcher()(full)
-    assert full[2][0] == full[8][0] == 0  # nothing requested
+    assert full[2][0] == 0  # nothing requested
     # extents computed on demand, each one not known an empty box (read, it would hide every contact): only
     # those of objects near some row's path, as `contact_extents` gives them
     on_demand = np.full(extent.shape, [np.inf, np.inf, -np.inf, -np.inf]), np.zeros(len(extent), dtype=bool)
@@ -294,9 +294,9 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     lazy.rows_of(np.arange(len(flat_usable)))
     store = lazy.arrays()
     requests = store[2]
-    requests[0] = store[8][0] = 0
+    requests[0] = 0
     once = searcher()(store)  # one run: some results unknown, the rest final
-    assert (once == -2).any() and (once >= 0).any() and requests[0] > 0 and store[8][0] == 0
+    assert (once == -2).any() and (once >= 0).any() and requests[0] > 0
     assert np.array_equal(once[once != -2], found[once != -2])
     listed = requests[1 : requests[0] + 1]
     assert len(np.unique(listed)) == len(listed) and (lazy.slot.flat[listed] == -2).all()  # once each
@@ -305,10 +305,10 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), flat_corners[lazy.computed])  # bit for bit
     assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
     store = lazy.arrays()
-    store[2][0] = store[8][0] = 0
-    assert np.array_equal(searcher()(store), found) and store[2][0] == store[8][0] == 0
-    # from nothing made: the rows of the objects a row reaches are requested first (the store holds two
-    # scenes), never those of the two objects far from every path
+    store[2][0] = 0
+    assert np.array_equal(searcher()(store), found) and store[2][0] == 0
+    # from nothing made: the search makes the rows of the objects a row reaches, each from its scene's
+    # boxes (the store holds two scenes), never those of the two objects far from every path
     fresh = LazyObjects(scene_boxes, flat_usable)
     assert np.array_equal(fresh.read_by(searcher()), found)
     assert (fresh.row[:2] < 0).all() and (fresh.row[2:] >= 0).any()
@@ -365,13 +365,14 @@ def test_lazy_objects_of_scenes_apart_equal_each_scenes_boxes():
 
     def failing_search(store):
         _request(store[1], store[2], *np.argwhere(~wanted)[0])
-        assert _object_row(store, store[3], 1) == -1  # requested: the store holds several scenes
+        assert _object_row(store, store[3], 1) == 4  # made by the search: a row is never a request
         raise RuntimeError("stopped")
 
     with pytest.raises(RuntimeError):
         lazy.read_by(failing_search)
     assert np.array_equal(lazy.computed, wanted) and (lazy.slot[~wanted] == -1).all()
-    assert lazy.row[1] == -1 and lazy.made[0] == 4
+    assert lazy.row[1] == 4 and lazy.made[0] == 5
+    assert np.array_equal(lazy.centres[4][usable[1]], boxes[1][usable[1]][:, :2])
 
 
 def test_box_corners_round_as_nuplans_vectorised_translation():

@@ -223,7 +223,7 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
 
     full = every_made(corners, centres, radii, present)
     distance, step, nearest = searcher()(full)
-    assert full[2][0] == full[8][0] == 0  # nothing requested
+    assert full[2][0] == 0  # nothing requested
     # on demand, each scene's boxes apart (frame-major, as a scene holds them) and a box covering everything
     # in every row of the store not yet computed: a read through a slot not computed would be 0
     scene_boxes = [np.swapaxes(part, 0, 1) for part in np.split(flat_boxes, object_start[1:-1])]
@@ -233,7 +233,7 @@ def test_nearest_boxes_prunes_nothing_that_is_closer():
         assert np.array_equal(got, expected)
     assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), corners[lazy.computed])
     assert (present & ~lazy.computed).any()  # not every pair is measured
-    made = lazy.row >= 0  # rows requested and made between runs (the store holds several scenes)
+    made = lazy.row >= 0  # rows the search made, each from its scene's boxes (the store holds several scenes)
     assert made.any() and np.array_equal(
         lazy.centres[lazy.row[made]][present[made]], centres[made][present[made]]
     )
