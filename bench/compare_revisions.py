@@ -6,11 +6,11 @@ Each side is a worker process of the given interpreter (a checkout's ``.venv/bin
 install decides which navsim-lite it imports: `git worktree add ../base main`, then a venv there with
 ``pip install -e .``). Every timed call goes to both sides, one after the other, which side first
 alternating, so that both meet the machine's slow spells alike (they last from seconds to minutes); each
-call keeps its best of ``--rounds``, and a row sums the calls' bests. Rows: per scene, first time from
-its cache entry (what eval pays per token) and scored before (right after), and all the cases in one
-`score_scenes` call, first time from the entries; one call each, P proposals (P - 1 arcs of
-`bench_scoring.vocabulary` + the PDM-Closed reference, batch semantics, no explanations) against the case
-with the most objects, first time and scored before. A first-time call is prepared as `bench_scoring.py`
+call keeps its best of ``--rounds`` (and its median), and a row sums the calls' bests (medians). Rows:
+per scene, first time from its cache entry (what eval pays per token) and scored before (right after),
+and all the cases in one `score_scenes` call, first time from the entries; one call each, P proposals (P
+- 1 arcs of `bench_scoring.vocabulary` + the PDM-Closed reference, batch semantics, no explanations)
+against the case with the most objects, first time and scored before. A first-time call is prepared as `bench_scoring.py`
 prepares its own: a garbage collection, then the inputs (an entry loaded, a scene copied), then the call.
 Every call's scores are compared between the sides: a difference stops the script (exit 1).
 """
@@ -135,26 +135,30 @@ def main() -> int:
     needed = {"warm": "entry", "proposals-warm": "proposals"}
     timed = [row for row in ROWS if row in rows or row in {needed.get(r) for r in rows}]
     calls = [(row, i) for row in timed for i in (range(cases) if row in ("entry", "warm") else [0])]
-    best = np.full((2, len(calls)), np.inf)
+    seconds = np.full((args.rounds, 2, len(calls)), np.inf)
     for round_ in range(args.rounds):
         for c, call in enumerate(calls):
             scores = {}
             for side in (0, 1) if (round_ + c) % 2 == 0 else (1, 0):
-                seconds, scores[side] = sides[side].run(*call)
-                best[side, c] = min(best[side, c], seconds)
+                seconds[round_, side, c], scores[side] = sides[side].run(*call)
             if scores[0] != scores[1]:
                 print(f"{call}: the two sides' scores differ: {scores[0][:4]} ... / {scores[1][:4]} ...")
                 return 1
         print(f"round {round_ + 1} of {args.rounds} done", file=sys.stderr, flush=True)
     shutil.rmtree(scratch, ignore_errors=True)
-    print(f"A: {args.pythons[0]}, B: {args.pythons[1]}; each call's best of {args.rounds}, summed")
-    print("| row | A | B | B / A |\n|---|---|---|---|")
+    print(
+        f"A: {args.pythons[0]}, B: {args.pythons[1]}; each call's best of {args.rounds} (and median), summed"
+    )
+    print("| row | A | B | B / A | A median | B median | B / A |\n|---|---|---|---|---|---|---|")
     for row in rows:
         chosen = [c for c, call in enumerate(calls) if call[0] == row]
         per = cases if row in ("entry", "warm", "batch") else 1
-        a, b = (best[side, chosen].sum() / per * 1e3 for side in (0, 1))
         unit = "per scene" if per > 1 else "one call"
-        print(f"| {row} ({unit}) | {a:.3f} ms | {b:.3f} ms | {b / a:.3f} |")
+        line = f"| {row} ({unit}) |"
+        for summary in (np.min, np.median):
+            a, b = (summary(seconds[:, side, chosen], axis=0).sum() / per * 1e3 for side in (0, 1))
+            line += f" {a:.3f} ms | {b:.3f} ms | {b / a:.3f} |"
+        print(line)
     return 0
 
 

@@ -121,18 +121,18 @@ def _pick_pairs(boxes, object_start, pairs, picked, angles) -> None:
 @njit(cache=True)
 def _store_corners(picked, cos, sin, corners, first, slot, pairs):
     """`corners_of_boxes` of boxes ``picked (M, 5)``, pairs ``(M,)`` (flat indices ``o * F + f``), into
-    ``corners [first:first + M]``, each pair's slot set to its row, given numpy's ``cos`` and ``sin`` ``(2,
+    ``corners [first:first + M]``, each pair's slot set to its row + 1, given numpy's ``cos`` and ``sin`` ``(2,
     M)`` of their headings (row 0) and headings + pi / 2 (row 1)."""
     for i in range(len(picked)):
         box = picked[i]
         _corners_into(corners[first + i], box[0], box[1], cos[0, i], sin[0, i], cos[1, i], sin[1, i],
                       box[3] / 2.0, box[4] / 2.0)  # fmt: skip
         o, f = divmod(pairs[i], slot.shape[1])
-        slot[o, f] = first + i
+        slot[o, f] = first + i + 1
 
 
 MAKE_ALL_ROWS = 64  # fewer rows search again in microseconds: there the lazy store makes only what they read
-NOT_COMPUTED, REQUESTED = -1, -2  # `LazyObjects.slot` of a pair not computed / requested by a search
+NOT_COMPUTED, REQUESTED = 0, -1  # `LazyObjects.slot` of a pair not computed / requested by a search
 # The searches' helpers that run per object or per pair are inlined where they are called (`inline="always"`):
 # a compiled call that hands over arrays passes their structs and counts their references, which was 10-25 %
 # of a search's time.
@@ -221,9 +221,11 @@ class LazyObjects:
     Per pair: its corners, bit for bit what `corners_of_boxes` gives for all of them (numpy's trig rounds
     element by element, whatever the array around it; the arithmetic is per box). ``corners (M, 4, 2)``
     holds those computed in the order computed (rows beyond them spare capacity) and ``slot (O, F)`` says
-    where each pair's are, < 0 where they are not: the trig is most of a box's cost, and a full ``(O, F,
-    4, 2)`` store would be 30 MB read at scattered places, its boxes joined into one array first (13 MB
-    copied)."""
+    where each pair's are: its row + 1, `NOT_COMPUTED` (0) where they are not (zeros, so that the store's
+    pages are touched only where written: a batch's slots are a megabyte, which filling with -1 wrote
+    whole, a page fault per 4 kB) and `REQUESTED` where a search asked for them. The trig is most of a
+    box's cost, and a full ``(O, F, 4, 2)`` store would be 30 MB read at scattered places, its boxes
+    joined into one array first (13 MB copied)."""
 
     def __init__(self, scene_boxes: list[np.ndarray], usable: np.ndarray, capacity: int = 256):
         # the arrays the compiled searches read by address (`_scene_boxes`): held here, so they stay alive
@@ -237,12 +239,12 @@ class LazyObjects:
         self.object_start = np.concatenate([[0], np.cumsum(shapes[:, 1])])
         if self.object_start[-1] != num_objects:
             raise ValueError(f"LazyObjects: {self.object_start[-1]} objects in the boxes, {num_objects} usable")
-        self.row = np.full(num_objects, NOT_COMPUTED, dtype=np.int32)
+        self.row = np.full(num_objects, -1, dtype=np.int32)  # -1: not made
         self.made = np.zeros(1, dtype=np.int64)
         # room for every object's rows: only the rows made are ever written, so only their pages are touched
         self.centres = np.empty((num_objects, num_frames, 2))
         self.radius = np.empty((num_objects, num_frames))
-        self.slot = np.full((num_objects, num_frames), NOT_COMPUTED, dtype=np.int32)
+        self.slot = np.zeros((num_objects, num_frames), dtype=np.int32)  # NOT_COMPUTED
         self.corners = np.empty((capacity, 4, 2))
         self.num_computed = 0
         # the searches' list of pairs they reached without corners (count first, at most one request
@@ -252,7 +254,7 @@ class LazyObjects:
     @property
     def computed(self) -> np.ndarray:
         """``(O, F)`` whether each pair's corners are computed."""
-        return self.slot >= 0
+        return self.slot > NOT_COMPUTED
 
     def rows_of(self, objects: np.ndarray) -> np.ndarray:
         """The rows ``(...)`` of ``objects`` (an index array), made where they are not."""
@@ -271,7 +273,7 @@ class LazyObjects:
         """Compute the corners of the pairs ``(objects, frames)`` (index arrays of one shape) not computed
         yet."""
         objects, frames = np.ravel(objects), np.ravel(frames)
-        todo = self.slot[objects, frames] < 0
+        todo = self.slot[objects, frames] <= NOT_COMPUTED
         if todo.any():
             self._compute_flat(np.unique(objects[todo] * self.slot.shape[1] + frames[todo]))
 
@@ -292,7 +294,7 @@ class LazyObjects:
     def at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 4, 2)`` the corners of the pairs ``(objects, frames)`` (index arrays of one shape)."""
         self.compute(objects, frames)
-        return self.corners[self.slot[objects, frames]]
+        return self.corners[self.slot[objects, frames] - 1]
 
     def centroids_at(self, objects: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """``(..., 2)`` GEOS centroids (`polygon_centroid`) of the boxes of the pairs ``(objects, frames)``."""
@@ -306,7 +308,7 @@ class LazyObjects:
 
     def read_by(self, kernel, num_rows: int = 1):
         """``kernel(arrays)`` of the store's `arrays`: a search that reads an object's rows through
-        `_object_row` (which makes them) and the corners of a pair only where its ``slot`` is >= 0, listing
+        `_object_row` (which makes them) and the corners of a pair only where its ``slot`` is > 0, listing
         each pair it reached without them in ``requests`` (`_request`) (`first_box_contacts`,
         `nearest_boxes`, which search again only what they left unknown): run until it requests none,
         computing what it requested in between (twice at most where it requests all it could read after a
@@ -481,8 +483,8 @@ def first_box_contacts(
     radius ``ego_radius``. Objects, all scenes' numbered in one sequence (O in all; scene g holds objects
     ``object_start[g]:object_start[g + 1]`` and row r is in scene ``group[r]``), in the store ``objects``
     (`LazyObjects.arrays`): object o's centres, bounding-circle radii and usable frames at its row
-    (`_object_row`), pair (o, f)'s corners at ``corners[slot[o, f]]``, read only where ``slot (O, F)`` is
-    >= 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, D, 4)``: their `contact_extents`
+    (`_object_row`), pair (o, f)'s corners at ``corners[slot[o, f] - 1]``, read only where ``slot (O,
+    F)`` is > 0; ``whole_extents (O, 5)``: their `centre_extents`; ``extent (O, C, D, 4)``: their `contact_extents`
     for these T steps, frame offsets and ego radius where ``extent_known (O,)``, the others computed here
     where a row needs them (and marked). A pair without corners (requested, `_request`, with every pair it
     could read after it for that object) leaves the result -2 (unknown; `LazyObjects` computes those and
@@ -565,7 +567,7 @@ def first_box_contacts(
                         reach = ego_radius + radius[b, f] + 1e-6
                         if dx * dx + dy * dy > reach * reach:
                             continue
-                        if slot[o, f] < 0:
+                        if slot[o, f] <= NOT_COMPUTED:
                             _request(slot, requests, o, f)
                             unknown = True
                             continue
@@ -574,7 +576,7 @@ def first_box_contacts(
                         for v in range(4):
                             moved[v, 0] = ego_coords[r, t, v, 0] + vx
                             moved[v, 1] = ego_coords[r, t, v, 1] + vy
-                        if _rectangle_pair_overlaps(moved, corners[slot[o, f]]):
+                        if _rectangle_pair_overlaps(moved, corners[slot[o, f] - 1]):
                             found = t * num_offsets + d
                             break
                     if found >= 0:
@@ -911,12 +913,12 @@ def nearest_boxes(
         if first_t < 0:
             distance[r], step[r], nearest[r] = np.inf, -1, -1
             continue
-        unknown = slot[base + first_n, first_t] < 0
+        unknown = slot[base + first_n, first_t] <= NOT_COMPUTED
         if unknown:  # its distance is at most that of the centres, which lie in the boxes
             _request(slot, requests, base + first_n, first_t)
             best = np.sqrt(closest) + _REACH_SLACK
         else:
-            best = rectangle_distance(ego_corners[r, first_t], corners[slot[base + first_n, first_t]])
+            best = rectangle_distance(ego_corners[r, first_t], corners[slot[base + first_n, first_t] - 1])
         best_t, best_n = first_t, first_n
         for n in range(num_objects):
             reach = best + ego_radius + extents[base + n, 4] + _REACH_SLACK
@@ -931,13 +933,13 @@ def nearest_boxes(
                 reach = best + ego_radius + radius[b, t] + _REACH_SLACK
                 if (cx - ex) * (cx - ex) + (cy - ey) * (cy - ey) > reach * reach:
                     continue
-                if slot[base + n, t] < 0:
+                if slot[base + n, t] <= NOT_COMPUTED:
                     _request(slot, requests, base + n, t)
                     unknown = True
                     continue
                 if unknown:
                     continue
-                box = corners[slot[base + n, t]]
+                box = corners[slot[base + n, t] - 1]
                 if _separation_bound(ego_corners[r, t], ex, ey, box, cx, cy) >= best + _BOUND_SLACK:
                     continue
                 d = rectangle_distance(ego_corners[r, t], box)

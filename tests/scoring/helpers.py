@@ -10,7 +10,7 @@ def every_made(corners: np.ndarray, centres: np.ndarray, radius: np.ndarray, usa
     count, frames = usable.shape
     return (
         np.ascontiguousarray(corners).reshape(-1, 4, 2),
-        np.arange(usable.size, dtype=np.int32).reshape(usable.shape),  # pair (o, f) at row o * F + f
+        np.arange(1, usable.size + 1, dtype=np.int32).reshape(usable.shape),  # (o, f) at row o * F + f, + 1
         np.zeros(usable.size + 1, dtype=np.int64),
         np.arange(count, dtype=np.int32),
         np.array([count]),

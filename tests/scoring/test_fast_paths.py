@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from navsim_lite.geometry.boxes import (
+    NOT_COMPUTED,
+    REQUESTED,
     LazyObjects,
     _object_row,
     _request,
@@ -299,8 +301,8 @@ def test_first_box_contacts_equal_the_first_true_of_the_dense_tensor():
     assert (once == -2).any() and (once >= 0).any() and requests[0] > 0
     assert np.array_equal(once[once != -2], found[once != -2])
     listed = requests[1 : requests[0] + 1]
-    assert len(np.unique(listed)) == len(listed) and (lazy.slot.flat[listed] == -2).all()  # once each
-    lazy.slot.flat[listed] = -1  # as before that run
+    assert len(np.unique(listed)) == len(listed) and (lazy.slot.flat[listed] == REQUESTED).all()  # once each
+    lazy.slot.flat[listed] = NOT_COMPUTED  # as before that run
     assert np.array_equal(lazy.read_by(searcher()), found)
     assert np.array_equal(lazy.at(*np.nonzero(lazy.computed)), flat_corners[lazy.computed])  # bit for bit
     assert 0.2 < lazy.computed.mean() < 0.9  # only what the search reached
@@ -352,7 +354,7 @@ def test_lazy_objects_of_scenes_apart_equal_each_scenes_boxes():
         wanted[objects, frames_] = True
         assert np.array_equal(got, expected[objects, frames_])
     assert np.array_equal(lazy.computed, wanted) and lazy.num_computed == wanted.sum() > 2
-    assert np.array_equal(np.sort(lazy.slot[wanted]), np.arange(wanted.sum()))
+    assert np.array_equal(np.sort(lazy.slot[wanted]), np.arange(1, wanted.sum() + 1))
     boxes = np.concatenate([np.swapaxes(boxes, 0, 1) for boxes in scene_boxes])  # object-major
     asked = np.array([15, 2, 6, 0])  # of scenes 3, 0, 2, 0: one row each, the first four (in object order)
     assert np.array_equal(lazy.rows_of(asked), [3, 1, 2, 0]) and lazy.made[0] == 4
@@ -370,7 +372,7 @@ def test_lazy_objects_of_scenes_apart_equal_each_scenes_boxes():
 
     with pytest.raises(RuntimeError):
         lazy.read_by(failing_search)
-    assert np.array_equal(lazy.computed, wanted) and (lazy.slot[~wanted] == -1).all()
+    assert np.array_equal(lazy.computed, wanted) and (lazy.slot[~wanted] == NOT_COMPUTED).all()
     assert lazy.row[1] == 4 and lazy.made[0] == 5
     assert np.array_equal(lazy.centres[4][usable[1]], boxes[1][usable[1]][:, :2])
 
