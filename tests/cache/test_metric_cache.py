@@ -11,6 +11,7 @@ from navsim_lite.cache.metric_cache import MetricCache, build_cache
 from navsim_lite.cache.store import load_record, read_meta, save_record
 from navsim_lite.cli import main
 from navsim_lite.io import SceneSet, write_log
+from tests.fixtures.cpu import frozen_logs_reproduce
 from tests.fixtures.roads import block_road_log
 
 
@@ -130,6 +131,7 @@ def test_filter_is_the_same_for_any_worker_count(tmp_path, monkeypatch):
     assert outputs[1] == outputs[0] and outputs[2] == outputs[0]
 
 
+@frozen_logs_reproduce
 def test_references_on_the_bundled_scenes_are_unchanged(bundled_scenes):
     """PDM-Closed's reference of every token of the bundled first mini log, bit for bit as before the
     leading-agent search was compiled (digests computed with commit 52be905's numpy search): speed work on

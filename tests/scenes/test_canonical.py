@@ -15,6 +15,7 @@ from navsim_lite.io.fingerprint import log_content_digest
 from navsim_lite.scenes import canonical
 from navsim_lite.scenes.splits import generate_split
 from navsim_lite.scenes.synthetic.version import GENERATOR_VERSION
+from tests.fixtures.cpu import frozen_logs_reproduce
 
 REPRODUCED_LOGS = 2
 
@@ -37,6 +38,7 @@ def test_shipped_manifests_describe_this_generator():
     assert sizes["test"] >= 1000 and sizes["val"] >= 300 and sizes["train"] >= 10_000
 
 
+@frozen_logs_reproduce
 def test_generated_logs_have_the_manifest_digests(first_test_logs):
     """What makes the canonical split reproducible: the pinned SUMO and this generator write logs whose
     content digests are the ones frozen into the package."""
