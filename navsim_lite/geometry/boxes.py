@@ -238,7 +238,9 @@ class LazyObjects:
         self.boxes = (np.array([_address(boxes) for boxes in self.scene_boxes], dtype=np.int64), shapes)
         self.object_start = np.concatenate([[0], np.cumsum(shapes[:, 1])])
         if self.object_start[-1] != num_objects:
-            raise ValueError(f"LazyObjects: {self.object_start[-1]} objects in the boxes, {num_objects} usable")
+            raise ValueError(
+                f"LazyObjects: {self.object_start[-1]} objects in the boxes, {num_objects} usable"
+            )
         self.row = np.full(num_objects, -1, dtype=np.int32)  # -1: not made
         self.made = np.zeros(1, dtype=np.int64)
         # room for every object's rows: only the rows made are ever written, so only their pages are touched

@@ -198,21 +198,18 @@ def score_plans(
     plans, valid, reasons = validate_plans(agent_plans_local, "plan")
     safe_plans = plans if valid.all() else np.where(valid[:, None, None], plans, 0.0)
     references = plan_to_reference(scene.ego_rear_axle, safe_plans, interval_s, scene.timestamp_us, profile)
+    if reference_poses_global is None and semantics == "candidate":
+        raise InputError("candidate semantics normalise EP against a reference: pass reference_poses_global")
     offset = 0
-    if reference_poses_global is not None:
-        reference = global_poses_to_reference(
-            np.asarray(reference_poses_global, dtype=np.float64)[None],
-            reference_interval_s,
-            scene.timestamp_us,
-            profile,
+    if reference_poses_global is None:
+        states = simulate(scene_initial_state(scene), references, profile)
+    else:
+        states = _with_reference_states(
+            scene, references, reference_poses_global, reference_interval_s, profile
         )
-        references = np.concatenate([reference, references])
         valid = np.concatenate([[True], valid])
         reasons = [None, *reasons]
         offset = 1
-    elif semantics == "candidate":
-        raise InputError("candidate semantics normalise EP against a reference: pass reference_poses_global")
-    states = simulate(scene_initial_state(scene), references, profile)
     result = score_states(
         scene,
         states,
@@ -231,6 +228,25 @@ def score_plans(
     reference, agents = result.split([0, 1, len(result)])
     agents.reference = reference
     return agents
+
+
+def _with_reference_states(
+    scene: ScoringScene, references: np.ndarray, poses_global, interval_s: float, profile
+) -> np.ndarray:
+    """``(1 + P, 41, 11)``: the simulated states of the scene's PDM-Closed trajectory ``poses_global``
+    (global poses at ``interval_s``), then those of the plans' reference poses ``references (P, 41, 3)``.
+    The trajectory's are kept on the scene for the last trajectory given: like its pack they depend on the
+    scene only, so a scene scored again with its reference converts and simulates only the plans. Each row
+    is simulated on its own (`simulate`), so a row's bits are the same alone or with others."""
+    poses = np.asarray(poses_global, dtype=np.float64)
+    key = (poses.shape, poses.tobytes(), interval_s, profile)
+    cached = getattr(scene, "_scoring_reference", None)
+    if cached is not None and cached[0] == key:
+        return np.concatenate([cached[1], simulate(scene_initial_state(scene), references, profile)])
+    reference = global_poses_to_reference(poses[None], interval_s, scene.timestamp_us, profile)
+    states = simulate(scene_initial_state(scene), np.concatenate([reference, references]), profile)
+    scene._scoring_reference = (key, states[:1].copy())
+    return states
 
 
 def _common_vehicle(scenes: list[ScoringScene]) -> VehicleParameters:
