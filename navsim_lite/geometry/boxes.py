@@ -86,10 +86,9 @@ def _address(array) -> int:
 
 @njit(cache=True, inline="always")
 def _scene_boxes(boxes, s: int):
-    """Scene ``s``'s boxes ``(F, N_s, C)`` of ``boxes``, `LazyObjects.boxes`: a view of that scene's own
-    (C-contiguous float64) array, which the store keeps alive."""
-    addresses, shapes = boxes
-    return carray(_float64_pointer(addresses[s]), (shapes[s, 0], shapes[s, 1], shapes[s, 2]))
+    """Scene ``s``'s boxes ``(F, N_s, C)`` of ``boxes (S, 4)``, `LazyObjects.boxes` (address, F, N_s, C per
+    scene): a view of that scene's own C-contiguous float64 array, which the store keeps alive."""
+    return carray(_float64_pointer(boxes[s, 0]), (boxes[s, 1], boxes[s, 2], boxes[s, 3]))
 
 
 @njit(cache=True, inline="always")
@@ -104,7 +103,7 @@ def _pick_pairs(boxes, object_start, pairs, picked, angles) -> None:
     its scene's boxes (`_scene_boxes`), into ``picked (M, 5)`` (x, y, heading, length, width) and their
     angles into ``angles (2, M)``: the heading (row 0) and the lateral angle, heading + pi / 2 (row 1), as
     `box_corners` takes them."""
-    num_frames = boxes[1][0, 0]
+    num_frames = boxes[0, 1]
     s = -1
     frame_boxes = _scene_boxes(boxes, 0)
     for i in range(len(pairs)):
@@ -229,18 +228,26 @@ class LazyObjects:
 
     def __init__(self, scene_boxes: list[np.ndarray], usable: np.ndarray, capacity: int = 256):
         # the arrays the compiled searches read by address (`_scene_boxes`): held here, so they stay alive
-        self.scene_boxes = [np.ascontiguousarray(boxes, dtype=np.float64) for boxes in scene_boxes]
+        self.scene_boxes = [
+            boxes
+            if boxes.dtype == np.float64 and boxes.flags.c_contiguous
+            else np.ascontiguousarray(boxes, float)
+            for boxes in scene_boxes
+        ]
         self.usable = usable
         num_objects, num_frames = usable.shape
-        shapes = np.array([boxes.shape for boxes in self.scene_boxes], dtype=np.int64).reshape(-1, 3)
-        if len(shapes) == 0 or (shapes[:, 0] != num_frames).any() or (shapes[:, 2] < 5).any():
-            raise ValueError(f"LazyObjects: boxes {shapes.tolist()} are not (F={num_frames}, N, >=5) each")
-        self.boxes = (np.array([_address(boxes) for boxes in self.scene_boxes], dtype=np.int64), shapes)
-        self.object_start = np.concatenate([[0], np.cumsum(shapes[:, 1])])
-        if self.object_start[-1] != num_objects:
+        # plain Python over the few scenes: each numpy call here costs microseconds after a collection
+        starts = [0]
+        for boxes in self.scene_boxes:
+            if boxes.ndim != 3 or boxes.shape[0] != num_frames or boxes.shape[2] < 5:
+                raise ValueError(f"LazyObjects: boxes {boxes.shape} are not (F={num_frames}, N, >=5)")
+            starts.append(starts[-1] + boxes.shape[1])
+        if len(starts) == 1 or starts[-1] != num_objects:
             raise ValueError(
-                f"LazyObjects: {self.object_start[-1]} objects in the boxes, {num_objects} usable"
+                f"LazyObjects: {starts[-1]} objects in {len(starts) - 1} scenes, {num_objects} usable"
             )
+        self.boxes = np.array([(_address(boxes), *boxes.shape) for boxes in self.scene_boxes], dtype=np.int64)
+        self.object_start = np.array(starts)
         self.row = np.full(num_objects, -1, dtype=np.int32)  # -1: not made
         self.made = np.zeros(1, dtype=np.int64)
         # room for every object's rows: only the rows made are ever written, so only their pages are touched

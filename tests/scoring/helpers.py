@@ -17,7 +17,7 @@ def every_made(corners: np.ndarray, centres: np.ndarray, radius: np.ndarray, usa
         centres,
         radius,
         usable,
-        # no boxes to make rows from (every row is made, so none is read): one empty scene's address
-        (np.zeros(1, dtype=np.int64), np.array([[frames, 0, 6]])),
+        # no boxes to make rows from (every row is made, so none is read): one empty scene
+        np.array([[0, frames, 0, 6]]),  # address, F, N, C
         np.array([0, count]),
     )
