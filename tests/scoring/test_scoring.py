@@ -335,6 +335,30 @@ def test_score_cases_command(tmp_path, capsys):
     assert "error" in json.loads((tmp_path / "bad.jsonl").read_text())
 
 
+def test_a_scene_scored_again_reuses_its_reference_states_only_for_the_same_reference(load_case):
+    """A scene keeps the simulated states of the last PDM-Closed trajectory it was scored with: scored again
+    with it, and after another trajectory, each result equals the fresh scene's field for field (the
+    reference's states too), and another trajectory is simulated anew."""
+    _, scene, plan, reference = _setup(load_case, "s02_follow_lane_slower")
+    other = reference.copy()
+    other[1:, :2] += np.linspace(0.0, 3.0, len(other) - 1)[:, None]  # the same start, drifting away
+    plans = np.stack([plan, plan * np.array([1.5, 1.0, 1.0])])
+
+    def fresh(trajectory):
+        return score_plans(copy.deepcopy(scene), plans, 0.5, trajectory)
+
+    expected = {id(reference): fresh(reference), id(other): fresh(other)}
+    for trajectory in (reference, reference, other, reference):
+        got = score_plans(scene, plans, 0.5, trajectory)
+        want = expected[id(trajectory)]
+        for result, wanted in ((got, want), (got.reference, want.reference)):
+            assert np.array_equal(result.simulated_states, wanted.simulated_states)
+            assert np.array_equal(result.score, wanted.score) and result.rows() == wanted.rows()
+    assert not np.array_equal(
+        expected[id(other)].reference.simulated_states, expected[id(reference)].reference.simulated_states
+    )
+
+
 def test_scenes_pickle_without_the_scorer_caches(load_case):
     import pickle
 
