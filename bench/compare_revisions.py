@@ -56,14 +56,10 @@ class Worker:
     def run(self, call: str, index: int) -> tuple[float, list[float]]:
         if call not in ("warm", "proposals-warm"):  # scored before: right after, as bench_scoring times it
             gc.collect()
-        if call == "entry":
-            scene = self.entries.load_one(index)[0]
-            _, plan, reference = self.parsed[index]
-            self.warm[index] = scene
-            return self._timed(lambda: self.score_plans(scene, plan, 0.5, reference))
-        if call == "warm":
-            scene = self.warm[index]
-            _, plan, reference = self.parsed[index]
+        if call in ("entry", "warm"):
+            if call == "entry":  # the scene that "warm" scores again
+                self.warm[index] = self.entries.load_one(index)[0]
+            scene, (_, plan, reference) = self.warm[index], self.parsed[index]
             return self._timed(lambda: self.score_plans(scene, plan, 0.5, reference))
         if call == "batch":
             scenes = self.entries.load()[0]

@@ -104,11 +104,11 @@ def _pick_pairs(boxes, object_start, pairs, picked, angles) -> None:
     angles into ``angles (2, M)``: the heading (row 0) and the lateral angle, heading + pi / 2 (row 1), as
     `box_corners` takes them."""
     num_frames = boxes[0, 1]
-    s = -1
-    frame_boxes = _scene_boxes(boxes, 0)
+    s = 0
+    frame_boxes = _scene_boxes(boxes, s)
     for i in range(len(pairs)):
         o, f = divmod(pairs[i], num_frames)
-        if s < 0 or o >= object_start[s + 1]:  # the pairs are in object order: a scene's come together
+        if o >= object_start[s + 1]:  # the pairs are in object order: a scene's come together
             s = _scene_of(object_start, o)
             frame_boxes = _scene_boxes(boxes, s)
         for k in range(5):
